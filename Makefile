@@ -1,0 +1,41 @@
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+VPY := $(VENV)/bin/python
+VPIP := $(VENV)/bin/pip
+STAMP := $(VENV)/.stamp
+PYTEST_ARGS ?=
+
+.PHONY: venv test figures runs bench clean distclean
+
+$(STAMP): environment.txt pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VPIP) install --upgrade pip
+	$(VPIP) install -r environment.txt
+	$(VPIP) install --no-deps -e .
+	$(VPY) -m ipykernel install --sys-prefix --name python3
+	touch $@
+
+venv: $(STAMP)
+
+test: $(STAMP)
+	MPLBACKEND=Agg $(VPY) -m pytest $(PYTEST_ARGS)
+
+figures: $(STAMP)
+	$(VPY) -m admlib figures $(if $(RECOMPUTE),--recompute,)
+
+runs: $(STAMP)
+	$(VPY) -m admlib runs
+
+bench: $(STAMP)
+	@set -e; for f in benchmarks/bench_*.py; do \
+		[ -e "$$f" ] || continue; \
+		echo "== $$f"; \
+		$(VPY) "$$f"; \
+	done
+
+clean:
+	rm -rf build/ dist/ .pytest_cache/ .hypothesis/ *.egg-info
+	find . -path ./$(VENV) -prune -o -type d \( -name __pycache__ -o -name .ipynb_checkpoints \) -print -exec rm -rf {} +
+
+distclean: clean
+	rm -rf $(VENV)
