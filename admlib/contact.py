@@ -1,0 +1,823 @@
+"""Contact states, their feasible sets and the extremal configurations (THEORY §4, §8).
+
+Thesis §2.2 (contact identification), §2.3.1 (extremals for constraint generation,
+the 13-piece ``DP_constant`` decomposition of V-E states), §2.3.2 (extremals for
+velocity optimisation).  The thesis found these with genetic algorithms and growth
+functions; here they come from exact geometry:
+
+1. every single-point pair Vi-Ej / Ei-Vj is screened by its *local* condition (the
+   fixed wedge must lie outside the peg edge, or the peg wedge outside the fixed edge),
+   which gives an analytic θ interval whose ends are the "flush" angles;
+2. a coarse vectorised (δ, θ) grid, seeded with those flush angles, finds candidates;
+3. boundaries are then located by multi-section bracketing on the feasibility
+   predicate (penetration ≤ 1e-9, bounds, not assembled) to ~1e-11, and thin
+   feasible sets near a pinch are found by a multi-section minimisation of
+   f = max(depth − tol, bound_violation) over θ.
+
+A configuration is *feasible* when ``bound_violation ≤ 0`` and
+``penetration_depth ≤ TOL``; a state exists iff it has a feasible configuration with δ
+strictly inside its edge.
+
+>>> from admlib.geometry import rect_task
+>>> an = analyse(rect_task(6))
+>>> [s.id for s in an.states]
+['V4-E2', 'V7-E4', 'E3-V3', 'E4-V3', 'E6-V4', 'E7-V4', 'V4-E2 E6-V4', 'V7-E4 E4-V3']
+>>> s = an.state("E4-V3")
+>>> s.theta[1] == 0.0 and -0.02 < s.theta[0] < -0.015        # peg corner on the hole wall
+True
+>>> len(an.velocity), an.constraint.uses[0]
+(18, 'constraint')
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .configs import ConfigSet, Contact, edge_length, parse_state
+from .geometry import Task, TaskError, bound_violation, make_task, penetration_depth, SHAPES
+
+__all__ = ["TOL", "N_PIECES", "ContactState", "Analysis", "enumerate_states",
+           "constraint_extremals", "velocity_extremals", "certification_grid", "analyse",
+           "feasibility", "is_feasible", "single_theta_range", "states_main"]
+
+TOL = 1e-9          # penetration depth that still counts as touching
+N_PIECES = 13       # thesis DP_constant
+_ND = 17            # coarse δ rows (plus the two edge ends)
+_NT = 25            # uniform θ samples per row (plus flush angles and clusters)
+_CLUSTER = (1e-9, 1e-7, 1e-5, 1e-4, 1e-3)
+_M = 15             # points per multi-section step
+_STATS = {}
+_SUB = 2            # interior δ samples per piece
+
+
+# ----------------------------------------------------------------------------
+# The state record
+# ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ContactState:
+    """A feasible contact state and its feasible set (THEORY §4, §8).
+
+    ``delta``: one (min, max) pair per contact; ``theta``: (min, max) over the
+    feasible set.  Single states carry ``pieces``: the 13 equal δ-pieces of
+    [δmin, δmax], each ``(d0, d1, th_lo, th_hi, d_at_lo, d_at_hi)`` (the θ range over
+    δ ∈ [d0, d1] and the δ where each end is attained), and ``ends``:
+    ``((δmin, θlo, θhi), (δmax, θlo, θhi))``, the feasible θ range at the δ ends.
+    Two-point states carry ``arcs``: the feasible θ intervals.
+    """
+
+    id: str
+    kind: str
+    delta: tuple
+    theta: tuple
+    pieces: tuple = ()
+    ends: tuple = ()
+    arcs: tuple = ()
+
+    @property
+    def n_contacts(self) -> int:
+        return 1 if self.kind == "single" else 2
+
+
+# ----------------------------------------------------------------------------
+# Contact parameters: (x, y) = A + δ·B − R(θ)·(C + δ·D)
+# ----------------------------------------------------------------------------
+def _angle_interval(e, w, lo, hi):
+    """θ ∈ [lo, hi] with cross(e, R(θ)·w) ≥ 0, as (a, b) (a > b when empty)."""
+    s = math.atan2(w[1], w[0]) - math.atan2(e[1], e[0])
+    s = (s + math.pi) % (2 * math.pi) - math.pi
+    a1, b1 = max(lo, -s), min(hi, math.pi - s)
+    a2, b2 = lo, min(hi, -math.pi - s)
+    a3, b3 = max(lo, math.pi - s + math.pi), hi   # θ + s ≥ 2π (never within ±π/2)
+    for a, b in ((a1, b1), (a2, b2), (a3, b3)):
+        if a <= b:
+            return a, b
+    return 1.0, -1.0
+
+
+@dataclass(frozen=True, eq=False)
+class _Params:
+    contacts: tuple
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    length: np.ndarray
+    tl: np.ndarray
+    th: np.ndarray
+
+
+def _edge(poly, k):
+    a = poly[k]
+    b = poly[(k + 1) % len(poly)]
+    return a, b - a
+
+
+def _contact_params(task: Task, contacts) -> _Params:
+    b0, b1 = task.bounds.theta
+    A, B, C, D, ln, tl, th = [], [], [], [], [], [], []
+    peg, fx = task.peg, task.fixed
+    for c in contacts:
+        if c.kind == "VE":
+            a = fx[c.fixed]
+            v, d = _edge(peg, c.peg)
+            L = float(np.hypot(*d))
+            u = d / L
+            e_in = a - fx[c.fixed - 1]
+            e_out = fx[(c.fixed + 1) % len(fx)] - a
+            conds = [(-e_in, u), (e_out, u)]
+            A.append(a); B.append((0.0, 0.0)); C.append(v); D.append(u)
+        else:
+            a1, e = _edge(fx, c.fixed)
+            L = float(np.hypot(*e))
+            v = peg[c.peg]
+            conds = [(e, peg[c.peg - 1] - v), (e, peg[(c.peg + 1) % len(peg)] - v)]
+            A.append(a1); B.append(e / L); C.append(v); D.append((0.0, 0.0))
+        lo, hi = b0, b1
+        for ee, w in conds:
+            a_, b_ = _angle_interval(ee, w, b0, b1)
+            lo, hi = max(lo, a_), min(hi, b_)
+        ln.append(L); tl.append(lo); th.append(hi)
+    arr = lambda x: np.array(x, float).reshape(-1, 2)
+    return _Params(tuple(contacts), arr(A), arr(B), arr(C), arr(D), np.array(ln),
+                   np.array(tl), np.array(th))
+
+
+def _candidates(task: Task) -> tuple:
+    """Candidate contacts: every Vi-Ej with a convex fixed vertex, every Ei-Vj, whose
+    local non-penetration θ interval is not empty (ends are the flush angles)."""
+    fx = task.fixed
+    out = []
+    for i in range(len(fx)):
+        e_in = fx[i] - fx[i - 1]
+        e_out = fx[(i + 1) % len(fx)] - fx[i]
+        if e_in[0] * e_out[1] - e_in[1] * e_out[0] < -1e-12:   # convex corner of the solid
+            out += [Contact("VE", i, j) for j in range(len(task.peg))]
+    out += [Contact("EV", i, j) for i in range(len(fx)) for j in range(len(task.peg))]
+    p = _contact_params(task, out)
+    keep = p.th - p.tl > 1e-12
+    return tuple(c for c, k in zip(out, keep) if k)
+
+
+def _flush_angles(task: Task) -> np.ndarray:
+    """θ within the bounds at which some peg edge is parallel to some fixed edge."""
+    b0, b1 = task.bounds.theta
+    pe = np.roll(task.peg, -1, 0) - task.peg
+    fe = np.roll(task.fixed, -1, 0) - task.fixed
+    ap = np.arctan2(pe[:, 1], pe[:, 0])
+    af = np.arctan2(fe[:, 1], fe[:, 0])
+    d = (af[None, :] - ap[:, None]).ravel()
+    out = []
+    for k in (-1, 0, 1):
+        t = (d + k * math.pi + math.pi) % (2 * math.pi) - math.pi
+        out.append(t[(t >= b0) & (t <= b1)])
+    return np.unique(np.concatenate(out + [np.array([0.0]) if b0 <= 0 <= b1 else np.zeros(0)]))
+
+
+# ----------------------------------------------------------------------------
+# Feasibility, vectorised
+# ----------------------------------------------------------------------------
+def _sat_prep(task: Task):
+    """Constant parts of the separating-axis test (as geometry.penetration_depth)."""
+    if "contact.sat" not in task._cache:
+        T = task.triangles
+        et = np.roll(T, -1, axis=1) - T
+        nt = np.stack([et[..., 1], -et[..., 0]], -1)
+        nt /= np.linalg.norm(nt, axis=-1, keepdims=True)
+        tt = np.einsum("mad,mvd->mav", nt, T)
+        P = task.peg
+        e = np.roll(P, -1, 0) - P
+        npg = np.stack([e[:, 1], -e[:, 0]], -1)
+        npg /= np.linalg.norm(npg, axis=-1, keepdims=True)
+        pp = npg @ P.T
+        task._cache["contact.sat"] = (T, nt.reshape(-1, 2), tt.min(-1).ravel(),
+                                      tt.max(-1).ravel(), npg, pp.min(1), pp.max(1))
+    return task._cache["contact.sat"]
+
+
+def _depth(task: Task, q) -> np.ndarray:
+    """Same value as :func:`admlib.geometry.penetration_depth` (q of shape (K, 3)),
+    about 2.5x faster: the triangles are projected in the body frame, where the peg's
+    own projections are constants."""
+    T, ntf, tmin, tmax, npg, pmin, pmax = _sat_prep(task)
+    K, M = len(q), len(T)
+    c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+    dx = T[None, :, :, 0] - q[:, None, None, 0]
+    dy = T[None, :, :, 1] - q[:, None, None, 1]
+    c3, s3 = c[:, None, None], s[:, None, None]
+    bx, by = c3 * dx + s3 * dy, c3 * dy - s3 * dx                  # (K, M, 3) body frame
+    pr = bx[..., None] * npg[:, 0] + by[..., None] * npg[:, 1]      # (K, M, 3, n)
+    hi1 = np.maximum(np.maximum(pr[:, :, 0], pr[:, :, 1]), pr[:, :, 2])
+    lo1 = np.minimum(np.minimum(pr[:, :, 0], pr[:, :, 1]), pr[:, :, 2])
+    ov1 = np.minimum(pmax, hi1) - np.maximum(pmin, lo1)            # (K, M, n)
+    P = task.peg
+    wx = c[:, None] * P[:, 0] - s[:, None] * P[:, 1] + q[:, 0, None]
+    wy = s[:, None] * P[:, 0] + c[:, None] * P[:, 1] + q[:, 1, None]
+    pr2 = wx[:, :, None] * ntf[:, 0] + wy[:, :, None] * ntf[:, 1]  # (K, n, 3M)
+    ov2 = (np.minimum(tmax, pr2.max(1)) - np.maximum(tmin, pr2.min(1))).reshape(K, M, 3)
+    return np.minimum(ov1.min(-1), ov2.min(-1)).max(-1)
+
+
+def feasibility(task: Task, q) -> np.ndarray:
+    """f(q) = max(penetration − TOL, bound_violation): feasible ⇔ f ≤ 0.
+
+    >>> from admlib.geometry import rect_task
+    >>> t = rect_task(6)
+    >>> bool(feasibility(t, [0.0, 0.5, 0.0]) <= 0), bool(feasibility(t, [0.3, 0.5, 0]) <= 0)
+    (True, False)
+    """
+    q = np.asarray(q, float)
+    shp = q.shape[:-1]
+    q = q.reshape(-1, 3)
+    f = bound_violation(task, q)
+    bad = ~np.isfinite(q).all(-1)
+    f = np.where(bad, np.inf, f)
+    rows = np.nonzero(f <= 0)[0]
+    if len(rows):
+        f[rows] = np.maximum(_depth(task, q[rows]) - TOL, f[rows])
+    return f.reshape(shp)
+
+
+def is_feasible(task: Task, q) -> np.ndarray:
+    return feasibility(task, q) <= 0
+
+
+def _q_single(p: _Params, ci, delta, theta):
+    ci, delta, theta = np.broadcast_arrays(ci, delta, theta)
+    c, s = np.cos(theta), np.sin(theta)
+    w = p.C[ci] + delta[..., None] * p.D[ci]
+    rw = np.stack([c * w[..., 0] - s * w[..., 1], s * w[..., 0] + c * w[..., 1]], -1)
+    xy = p.A[ci] + delta[..., None] * p.B[ci] - rw
+    return np.concatenate([xy, theta[..., None]], -1)
+
+
+def _f_single(task, p, ci, delta, theta):
+    return feasibility(task, _q_single(p, ci, delta, theta))
+
+
+def _two_point(p: _Params, i1, i2, theta):
+    """q and (δ1, δ2) of two contacts held together at θ (NaN where parallel)."""
+    i1, i2, theta = np.broadcast_arrays(i1, i2, theta)
+    c, s = np.cos(theta), np.sin(theta)
+
+    def rot(v):
+        return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
+
+    b1 = p.A[i1] - rot(p.C[i1]); d1 = p.B[i1] - rot(p.D[i1])
+    b2 = p.A[i2] - rot(p.C[i2]); d2 = p.B[i2] - rot(p.D[i2])
+    r = b2 - b1                                   # δ1·d1 − δ2·d2 = r
+    det = -d1[..., 0] * d2[..., 1] + d1[..., 1] * d2[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x1 = (-r[..., 0] * d2[..., 1] + r[..., 1] * d2[..., 0]) / det
+        x2 = (d1[..., 0] * r[..., 1] - d1[..., 1] * r[..., 0]) / det
+    bad = np.abs(det) < 1e-12
+    x1 = np.where(bad, np.nan, x1); x2 = np.where(bad, np.nan, x2)
+    xy = b1 + x1[..., None] * d1
+    return np.concatenate([xy, theta[..., None]], -1), np.stack([x1, x2], -1)
+
+
+def _f_two(task, p, i1, i2, theta, strict=False):
+    q, dl = _two_point(p, i1, i2, theta)
+    f = feasibility(task, q)
+    L1, L2 = p.length[i1], p.length[i2]
+    with np.errstate(invalid="ignore"):
+        if strict:      # strictly inside both edges (vertex-vertex is not a state)
+            e1, e2 = 1e-9 * L1, 1e-9 * L2
+            out = ((dl[..., 0] <= e1) | (dl[..., 0] >= L1 - e1) | (dl[..., 1] <= e2)
+                   | (dl[..., 1] >= L2 - e2))
+        else:
+            e = 1e-12
+            out = ((dl[..., 0] < -e) | (dl[..., 0] > L1 + e) | (dl[..., 1] < -e)
+                   | (dl[..., 1] > L2 + e))
+    return np.where(out | ~np.isfinite(dl).all(-1), np.inf, f)
+
+
+# ----------------------------------------------------------------------------
+# Multi-section search
+# ----------------------------------------------------------------------------
+def _refine(pred, a, b, iters=9, m=_M):
+    """Shrink brackets [a (pred True), b (pred False)] by (m+1)^iters, keeping a True.
+
+    ``pred(x)`` takes x of shape (N, m) (one row per bracket) and returns bools."""
+    a = np.array(a, float); b = np.array(b, float)
+    t = np.linspace(0, 1, m + 2)[1:-1]
+    for _ in range(iters):
+        live = a != b
+        if not live.any():
+            break
+        x = a[:, None] + (b - a)[:, None] * t
+        ok = np.zeros(x.shape, bool)
+        ok[live] = pred(x[live], live)
+        nk = ~ok
+        ff = np.where(nk.any(1), nk.argmax(1), m)     # first False from the a side
+        r = np.arange(len(a))
+        na = np.where(ff > 0, x[r, np.maximum(ff - 1, 0)], a)
+        nb = np.where(ff < m, x[r, np.minimum(ff, m - 1)], b)
+        a, b = np.where(live, na, a), np.where(live, nb, b)
+    return a, b
+
+
+def _minimise(fun, lo, hi, lip=np.inf, iters=16, m=7):
+    """Multi-section minimisation of fun over [lo, hi] per row; stops rows at f ≤ 0,
+    and rows whose best value exceeds ``lip`` × bracket width (fun is ``lip``-Lipschitz,
+    so no point of the bracket can reach 0).
+
+    Returns (found, x) with x the best point seen."""
+    lo = np.array(lo, float); hi = np.array(hi, float)
+    N = len(lo)
+    best = 0.5 * (lo + hi)
+    found = np.zeros(N, bool)
+    dead = np.zeros(N, bool)
+    t = np.linspace(0, 1, m)
+    for _ in range(iters):
+        live = ~found & ~dead & (hi > lo)
+        if not live.any():
+            break
+        idx = np.nonzero(live)[0]
+        x = lo[idx, None] + (hi - lo)[idx, None] * t
+        f = fun(x, idx)
+        j = np.argmin(f, 1)
+        r = np.arange(len(idx))
+        best[idx] = x[r, j]
+        found[idx] = f[r, j] <= 0
+        lo[idx] = x[r, np.maximum(j - 1, 0)]
+        hi[idx] = x[r, np.minimum(j + 1, m - 1)]
+        dead[idx] = f[r, j] > lip * (hi[idx] - lo[idx])
+    return found, best
+
+
+# ----------------------------------------------------------------------------
+# θ range of a single state at given δ
+# ----------------------------------------------------------------------------
+def _lipschitz(task: Task) -> float:
+    """A bound on |∂f/∂θ| along a contact: twice the fixed part's bounding-box diagonal
+    plus the peg's diameter (points of the overlap move at most that fast)."""
+    fx, pg = task.fixed, task.peg
+    return 2.0 * (float(np.hypot(*np.ptp(fx, 0))) + float(np.hypot(*np.ptp(pg, 0))) + 1.0)
+
+
+def _theta_grid(p: _Params, ci, flush):
+    """Per-row sorted θ grid over the contact's local interval: uniform, clustered at
+    the ends and the flush angles."""
+    tl, th = p.tl[ci], p.th[ci]
+    u = np.linspace(0, 1, _NT)
+    g = [tl[:, None] + (th - tl)[:, None] * u]
+    cl = np.array(_CLUSTER)
+    g += [np.minimum(tl[:, None] + cl, th[:, None]), np.maximum(th[:, None] - cl, tl[:, None])]
+    if len(flush):
+        fl = np.clip(flush[None, :], tl[:, None], th[:, None])
+        g += [fl, np.clip(fl - 1e-7, tl[:, None], th[:, None]),
+              np.clip(fl + 1e-7, tl[:, None], th[:, None])]
+    return np.sort(np.concatenate(g, 1), 1)
+
+
+def _theta_range(task, p, ci, delta, flush, refine=True, seed_fallback=True, bis=30):
+    """Feasible θ range at each (contact ci, δ) row: (has, θlo, θhi), boundaries to ~1e-12.
+
+    Rows whose grid has no feasible sample get a minimisation of f over θ around the best
+    sample (catches the thin sets near a pinch)."""
+    ci = np.asarray(ci, int); delta = np.asarray(delta, float)
+    N = len(ci)
+    G = _theta_grid(p, ci, flush)
+    f = _f_single(task, p, ci[:, None], delta[:, None], G)
+    ok = f <= 0
+    has = ok.any(1)
+    r = np.arange(N)
+    ilo = np.where(has, ok.argmax(1), 0)
+    ihi = np.where(has, G.shape[1] - 1 - ok[:, ::-1].argmax(1), 0)
+    tlo, thi = G[r, ilo].copy(), G[r, ihi].copy()
+    blo = np.where(ilo > 0, G[r, np.maximum(ilo - 1, 0)], tlo)    # infeasible neighbours
+    bhi = np.where(ihi < G.shape[1] - 1, G[r, np.minimum(ihi + 1, G.shape[1] - 1)], thi)
+    if seed_fallback and (~has).any():
+        idx = np.nonzero(~has)[0]
+        j = np.argmin(f[idx], 1)
+        lo = G[idx, np.maximum(j - 1, 0)]
+        hi = G[idx, np.minimum(j + 1, G.shape[1] - 1)]
+        fun = lambda x, k: _f_single(task, p, ci[idx][k, None], delta[idx][k, None], x)
+        found, xb = _minimise(fun, lo, hi, _lipschitz(task))
+        has[idx] = found
+        tlo[idx] = thi[idx] = xb
+        blo[idx], bhi[idx] = lo, hi
+    if refine and has.any():
+        idx = np.nonzero(has)[0]
+        cc = np.concatenate([ci[idx], ci[idx]])
+        dd = np.concatenate([delta[idx], delta[idx]])
+        a = np.concatenate([tlo[idx], thi[idx]])
+        b = np.concatenate([blo[idx], bhi[idx]])
+        pred = lambda x, live: _f_single(task, p, cc[live, None], dd[live, None], x) <= 0
+        a, _ = _refine(pred, a, b, iters=bis, m=1)
+        tlo[idx], thi[idx] = a[:len(idx)], a[len(idx):]
+    return has, tlo, thi
+
+
+def single_theta_range(task: Task, state_id: str, delta):
+    """Feasible θ range of a single state at each δ: (has, θlo, θhi) arrays.
+
+    >>> from admlib.geometry import rect_task
+    >>> has, lo, hi = single_theta_range(rect_task(6), "E4-V3", [1.0, 3.0])
+    >>> has.tolist(), hi.tolist()
+    ([True, True], [0.0, 0.0])
+    """
+    (c,) = parse_state(task, state_id)
+    p = _contact_params(task, [c])
+    d = np.atleast_1d(np.asarray(delta, float))
+    return _theta_range(task, p, np.zeros(len(d), int), d, _flush_angles(task))
+
+
+# ----------------------------------------------------------------------------
+# Enumeration
+# ----------------------------------------------------------------------------
+def _single_states(task):
+    cands = _candidates(task)
+    if not cands:
+        return [], None, []
+    p = _contact_params(task, cands)
+    flush = _flush_angles(task)
+    C = len(cands)
+    u = np.concatenate([[0.0, 1e-7], (np.arange(_ND) + 0.5) / _ND, [1 - 1e-7, 1.0]])
+    ci = np.repeat(np.arange(C), len(u))
+    dl = (p.length[:, None] * u[None, :]).ravel()
+    has, _, _ = _theta_range(task, p, ci, dl, flush, refine=False, seed_fallback=False)
+    has = has.reshape(C, len(u))
+    exist = np.nonzero(has[:, 1:-1].any(1))[0]
+    if len(exist) == 0:
+        return [], p, []
+    # --- δ ends: bracket between the outermost feasible row and its infeasible neighbour
+    a_l, b_l, a_h, b_h, fixed_l, fixed_h = [], [], [], [], [], []
+    for k in exist:
+        rows = np.nonzero(has[k])[0]
+        d = p.length[k] * u
+        lo, hi = rows[0], rows[-1]
+        a_l.append(d[lo]); b_l.append(d[lo - 1] if lo > 0 else d[lo]); fixed_l.append(lo == 0)
+        a_h.append(d[hi]); b_h.append(d[hi + 1] if hi < len(u) - 1 else d[hi])
+        fixed_h.append(hi == len(u) - 1)
+    cc = np.concatenate([exist, exist])
+    a = np.array(a_l + a_h); b = np.array(b_l + b_h)
+
+    def pred(x, live):
+        n, m = x.shape
+        h, _, _ = _theta_range(task, p, np.repeat(cc[live], m), x.ravel(), flush, refine=False)
+        return h.reshape(n, m)
+
+    a, _ = _refine(pred, a, b, iters=31, m=1)
+    E = len(exist)
+    dmin, dmax = a[:E], a[E:]
+    # --- θ ranges on the 13 pieces (+ interior samples), interior extrema refined
+    nsub = N_PIECES * (_SUB + 1) + 1
+    s = np.linspace(0, 1, nsub)
+    D = dmin[:, None] + (dmax - dmin)[:, None] * s[None, :]
+    cis = np.repeat(exist, nsub)
+    h, lo, hi = _theta_range(task, p, cis, D.ravel(), flush)
+    h, lo, hi = h.reshape(E, nsub), lo.reshape(E, nsub), hi.reshape(E, nsub)
+    span = _SUB + 1
+    # best sample per (state, piece, side) -> bracket for a multi-section search
+    best = []          # (e, piece, side, value, delta, bracket lo, bracket hi)
+    for e in range(E):
+        for j in range(N_PIECES):
+            idx = np.arange(j * span, (j + 1) * span + 1)
+            ok = h[e, idx]
+            if not ok.any():
+                continue
+            for side, vals in ((0, lo[e, idx]), (1, -hi[e, idx])):
+                v = np.where(ok, vals, np.inf)
+                i = int(np.argmin(v))
+                interior = (0 < i < span and ok[i - 1] and ok[i + 1]
+                            and min(v[i - 1], v[i + 1]) > v[i] + 1e-10) or \
+                           (0 < i < span and not (ok[i - 1] and ok[i + 1]))
+                a_ = D[e, idx[max(i - 1, 0)]]
+                b_ = D[e, idx[min(i + 1, span)]]
+                best.append([e, j, side, v[i], D[e, idx[i]], a_, b_, interior])
+    ref = [b for b in best if b[7]]
+    _STATS['refined'] = len(ref)
+    if ref:
+        ce = np.array([exist[b[0]] for b in ref]); side = np.array([b[2] for b in ref])
+        a_ = np.array([b[5] for b in ref]); b_ = np.array([b[6] for b in ref])
+        m = 5
+        t = np.linspace(0, 1, m)
+        for it in range(12):
+            x = a_[:, None] + (b_ - a_)[:, None] * t
+            hh, ll, uu = _theta_range(task, p, np.repeat(ce, m), x.ravel(), flush,
+                                      bis=16 if it < 11 else 30)
+            v = np.where(side[:, None] == 0, ll.reshape(-1, m), -uu.reshape(-1, m))
+            v = np.where(hh.reshape(-1, m), v, np.inf)
+            jj = np.argmin(v, 1)
+            r = np.arange(len(ref))
+            for k, b in enumerate(ref):
+                if v[k, jj[k]] < b[3]:
+                    b[3], b[4] = float(v[k, jj[k]]), float(x[k, jj[k]])
+            a_, b_ = x[r, np.maximum(jj - 1, 0)], x[r, np.minimum(jj + 1, m - 1)]
+    ext = {(b[0], b[1], b[2]): (b[3], b[4]) for b in best}
+    states = []
+    for e, k in enumerate(exist):
+        pieces = []
+        for j in range(N_PIECES):
+            if (e, j, 0) not in ext:
+                continue
+            (vl, dl_), (vh, dh_) = ext[(e, j, 0)], ext[(e, j, 1)]
+            pieces.append((float(D[e, j * span]), float(D[e, (j + 1) * span]), float(vl),
+                           float(-vh), float(dl_), float(dh_)))
+        rows = np.nonzero(h[e])[0]
+        if not pieces or len(rows) == 0:
+            continue
+        i0, i1 = rows[0], rows[-1]
+        ends = ((float(D[e, i0]), float(lo[e, i0]), float(hi[e, i0])),
+                (float(D[e, i1]), float(lo[e, i1]), float(hi[e, i1])))
+        th = (min(pc[2] for pc in pieces), max(pc[3] for pc in pieces))
+        states.append((k, ContactState(cands[k].id, "single",
+                                       ((float(D[e, i0]), float(D[e, i1])),), th,
+                                       tuple(pieces), ends)))
+    return states, p, flush
+
+
+def _canonical(c1: Contact, c2: Contact):
+    key = lambda c: (0 if c.kind == "VE" else 1, c.fixed, c.peg)
+    return (c1, c2) if key(c1) <= key(c2) else (c2, c1)
+
+
+def _two_point_states(task, p, singles, flush, n_grid=161):
+    out = []
+    pairs = []
+    for x in range(len(singles)):
+        for y in range(x + 1, len(singles)):
+            (k1, s1), (k2, s2) = singles[x], singles[y]
+            c1, c2 = p.contacts[k1], p.contacts[k2]
+            lo, hi = max(s1.theta[0], s2.theta[0]), min(s1.theta[1], s2.theta[1])
+            if hi < lo:
+                continue
+            if _canonical(c1, c2)[0] is not c1:
+                k1, k2 = k2, k1
+            pairs.append((k1, k2, lo, hi))
+    if not pairs:
+        return out
+    P = len(pairs)
+    i1 = np.array([x[0] for x in pairs]); i2 = np.array([x[1] for x in pairs])
+    lo = np.array([x[2] for x in pairs]); hi = np.array([x[3] for x in pairs])
+    u = np.linspace(0, 1, n_grid)
+    g = [lo[:, None] + (hi - lo)[:, None] * u]
+    cl = np.array(_CLUSTER)
+    g += [np.minimum(lo[:, None] + cl, hi[:, None]), np.maximum(hi[:, None] - cl, lo[:, None])]
+    if len(flush):
+        g.append(np.clip(flush[None, :], lo[:, None], hi[:, None]))
+    G = np.sort(np.concatenate(g, 1), 1)
+    ok = _f_two(task, p, i1[:, None], i2[:, None], G, strict=True) <= 0
+    # runs of feasible samples -> arcs; bracket each end
+    runs = []
+    for r in range(P):
+        o = ok[r]
+        if not o.any():
+            continue
+        d = np.diff(np.concatenate([[0], o.astype(int), [0]]))
+        starts, stops = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0] - 1
+        for s0, s1 in zip(starts, stops):
+            runs.append((r, G[r, s0], G[r, max(s0 - 1, 0)], G[r, s1], G[r, min(s1 + 1, G.shape[1] - 1)]))
+    if not runs:
+        return out
+    R = np.array([x[0] for x in runs])
+    a = np.array([x[1] for x in runs] + [x[3] for x in runs])
+    b = np.array([x[2] for x in runs] + [x[4] for x in runs])
+    RR = np.concatenate([R, R])
+
+    def pred(x, live):
+        return _f_two(task, p, i1[RR[live], None], i2[RR[live], None], x) <= 0
+
+    a, _ = _refine(pred, a, b)
+    n = len(runs)
+    by_pair = {}
+    for j in range(n):
+        by_pair.setdefault(R[j], []).append((float(a[j]), float(a[n + j])))
+    for r, arcs in by_pair.items():
+        arcs = sorted(arcs)
+        th = np.concatenate([np.linspace(x0, x1, 81) for x0, x1 in arcs])
+        _, dl = _two_point(p, i1[r], i2[r], th)
+        c1, c2 = p.contacts[i1[r]], p.contacts[i2[r]]
+        delta = tuple((float(np.nanmin(dl[:, j])), float(np.nanmax(dl[:, j]))) for j in (0, 1))
+        out.append(ContactState(f"{c1.id} {c2.id}", "two-point", delta,
+                                (arcs[0][0], arcs[-1][1]), arcs=tuple(arcs)))
+    return out
+
+
+def _state_key(s: ContactState):
+    cs = []
+    for part in s.id.split():
+        kind = 0 if part[0] == "V" else 1
+        f, g = part.split("-")
+        cs.append((kind, int(f[1:]), int(g[1:])))
+    return (0 if s.kind == "single" else 1, cs)
+
+
+def enumerate_states(task: Task, two_point: bool = True) -> list[ContactState]:
+    """All feasible contact states of a task: singles then two-point, in thesis order
+    (V-E before E-V, then by fixed feature, then by peg feature).
+
+    >>> from admlib.geometry import tri_task
+    >>> [s.id for s in enumerate_states(tri_task(3))]        # doctest: +NORMALIZE_WHITESPACE
+    ['V4-E2', 'V6-E3', 'E3-V3', 'E4-V3', 'E5-V3', 'E6-V3', 'V4-E2 E5-V3', 'V6-E3 E4-V3']
+    """
+    singles, p, flush = _single_states(task)
+    out = [s for _, s in singles]
+    if two_point and singles:
+        out += _two_point_states(task, p, singles, flush)
+    return sorted(out, key=_state_key)
+
+
+# ----------------------------------------------------------------------------
+# Extremal sets (THEORY §8)
+# ----------------------------------------------------------------------------
+def _dedupe(ids, q, uses=None):
+    seen, keep = set(), []
+    for k, (s, qq) in enumerate(zip(ids, q)):
+        key = (s, tuple(np.round(qq, 12)), None if uses is None else uses[k])
+        if key not in seen:
+            seen.add(key)
+            keep.append(k)
+    return keep
+
+
+def _build(task, ids, qs, use):
+    if not ids:
+        return ConfigSet.from_ids(task, [], np.zeros((0, 3)), use)
+    q = np.array(qs, float).reshape(-1, 3)
+    keep = _dedupe(ids, q)
+    return ConfigSet.from_ids(task, [ids[k] for k in keep], q[keep], use)
+
+
+def _config(task, s: ContactState, delta, theta):
+    from .configs import single_config, two_point_config
+    if s.kind == "single":
+        return single_config(task, s.id, delta, theta)
+    return two_point_config(task, s.id, theta)[0]
+
+
+def constraint_extremals(task: Task, states) -> ConfigSet:
+    """Constraint extremals (thesis §2.3.1, THEORY §8): Vi-Ej states give the 4 corners of
+    each of their 13 δ-pieces' (δ, θ) boxes; Ei-Vj states the 4 corners of the whole box;
+    two-point states the ends of each arc and 12 interior points (13 equal pieces).
+    Corners may penetrate; that is intended (conservative)."""
+    ids, qs = [], []
+    for s in states:
+        if s.kind == "single":
+            if s.id.startswith("V"):
+                boxes = [(pc[0], pc[1], pc[2], pc[3]) for pc in s.pieces]
+            else:
+                boxes = [(s.delta[0][0], s.delta[0][1], s.theta[0], s.theta[1])]
+            for d0, d1, t0, t1 in boxes:
+                for d in (d0, d1):
+                    for t in (t0, t1):
+                        ids.append(s.id)
+                        qs.append(_config(task, s, d, t))
+        else:
+            for t0, t1 in s.arcs:
+                th = np.linspace(t0, t1, N_PIECES + 1)
+                q = _config(task, s, None, th)
+                ids += [s.id] * len(th)
+                qs += list(q)
+    return _build(task, ids, qs, "constraint")
+
+
+def velocity_extremals(task: Task, states) -> ConfigSet:
+    """Velocity extremals (thesis §2.3.2, THEORY §8): the smallest and largest feasible θ
+    at δmin and at δmax of each single state, and the ends of each two-point arc; all
+    non-penetrating; assembled ones (y within 1e-9 of y_s) are dropped."""
+    ids, qs = [], []
+    for s in states:
+        if s.kind == "single":
+            for d, t0, t1 in s.ends:
+                for t in (t0, t1):
+                    ids.append(s.id)
+                    qs.append(_config(task, s, d, t))
+        else:
+            for t0, t1 in s.arcs:
+                for t in (t0, t1):
+                    ids.append(s.id)
+                    qs.append(_config(task, s, None, t))
+    keep = [k for k, q in enumerate(qs) if q[1] > task.y_assembled + 1e-9]
+    return _build(task, [ids[k] for k in keep], [qs[k] for k in keep], "velocity")
+
+
+def certification_grid(task: Task, states, n_delta: int = 41, n_theta: int = 21,
+                       n_two: int = 81) -> ConfigSet:
+    """Dense feasible configurations (THEORY §8, certification): n_delta δ rows per
+    single state, each with n_theta θ over that row's feasible θ range; n_two θ per
+    two-point arc.  Only feasible points are kept."""
+    if n_delta < 2 or n_theta < 2 or n_two < 2:
+        raise ValueError(f"grid sizes must be ≥ 2, got {n_delta}, {n_theta}, {n_two}")
+    ids, qs = [], []
+    flush = _flush_angles(task)
+    for s in states:
+        if s.kind == "single":
+            (c,) = parse_state(task, s.id)
+            p = _contact_params(task, [c])
+            d = np.linspace(s.delta[0][0], s.delta[0][1], n_delta)
+            has, lo, hi = _theta_range(task, p, np.zeros(n_delta, int), d, flush)
+            d, lo, hi = d[has], lo[has], hi[has]
+            t = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n_theta)
+            dd = np.broadcast_to(d[:, None], t.shape)
+            q = _q_single(p, np.zeros(t.shape, int), dd, t).reshape(-1, 3)
+        else:
+            th = np.concatenate([np.linspace(a, b, n_two) for a, b in s.arcs])
+            q = _config(task, s, None, th)
+        q = q[is_feasible(task, q)]
+        ids += [s.id] * len(q)
+        qs += list(q)
+    return _build(task, ids, qs, "certification")
+
+
+@dataclass(frozen=True, eq=False)
+class Analysis:
+    """States and extremal sets of a task (see :func:`analyse`)."""
+
+    task: Task
+    states: tuple
+    constraint: ConfigSet
+    velocity: ConfigSet
+    two_point: bool = True
+    _cert: dict = field(default_factory=dict, repr=False)
+
+    def state(self, state_id: str) -> ContactState:
+        for s in self.states:
+            if s.id == state_id:
+                return s
+        raise KeyError(f"no state {state_id!r}; states are {[s.id for s in self.states]}")
+
+    @property
+    def ids(self) -> list[str]:
+        return [s.id for s in self.states]
+
+    def certification(self, n_delta=41, n_theta=21, n_two=81) -> ConfigSet:
+        key = (n_delta, n_theta, n_two)
+        if key not in self._cert:
+            self._cert[key] = certification_grid(self.task, self.states, *key)
+        return self._cert[key]
+
+    def to_json(self) -> list:
+        """The ``states --json`` form: one entry per state."""
+        out = []
+        for s in self.states:
+            ex = []
+            for cs in (self.constraint, self.velocity):
+                for sid, q, u in zip(cs.ids, cs.q, cs.uses):
+                    if sid == s.id:
+                        ex.append({"q": [float(v) for v in q], "use": u})
+            out.append({"id": s.id, "kind": s.kind, "delta": [list(d) for d in s.delta],
+                        "theta": list(s.theta), "extremals": ex})
+        return out
+
+
+def analyse(task: Task, two_point: bool = True) -> Analysis:
+    """States plus constraint and velocity extremals; cached on the task."""
+    key = ("contact.analyse", two_point)
+    if key in task._cache:
+        return task._cache[key]
+    states = tuple(enumerate_states(task, two_point))
+    an = Analysis(task, states, constraint_extremals(task, states),
+                  velocity_extremals(task, states), two_point)
+    task._cache[key] = an
+    return an
+
+
+# ----------------------------------------------------------------------------
+# Command line: python -m admlib states
+# ----------------------------------------------------------------------------
+def states_main(argv: list[str]) -> int:
+    """``python -m admlib states --shape rect --ar 6 [--json]``.
+
+    >>> states_main(["--shape", "rect", "--ar", "6", "--no-two-point"])  # doctest: +ELLIPSIS
+    state ...
+    V4-E2 ...
+    0
+    """
+    ap = argparse.ArgumentParser(prog="python -m admlib states",
+                                 description="Contact states and extremals (THEORY §4, §8).")
+    ap.add_argument("--shape", choices=SHAPES, required=True)
+    ap.add_argument("--ar", type=float, required=True, help="aspect ratio L/W")
+    ap.add_argument("--mu", type=float, default=0.3)
+    ap.add_argument("--no-two-point", action="store_true", help="skip two-point states")
+    ap.add_argument("--json", action="store_true", help="print a JSON list")
+    args = ap.parse_args(argv)
+    try:
+        task = make_task(args.shape, args.ar, args.mu)
+    except TaskError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    an = analyse(task, not args.no_two_point)
+    if args.json:
+        print(json.dumps(an.to_json(), indent=1))
+        return 0
+    nc = {s: 0 for s in an.ids}
+    nv = dict(nc)
+    for s in an.constraint.ids:
+        nc[s] += 1
+    for s in an.velocity.ids:
+        nv[s] += 1
+    print(f"{'state':<14}{'kind':<10}{'delta':<38}{'theta (deg)':<22}{'n_con':>6}{'n_vel':>6}")
+    for s in an.states:
+        d = " ".join(f"[{a:.4f},{b:.4f}]" for a, b in s.delta)
+        t = f"[{math.degrees(s.theta[0]):.4f},{math.degrees(s.theta[1]):.4f}]"
+        print(f"{s.id:<14}{s.kind:<10}{d:<38}{t:<22}{nc[s.id]:>6}{nv[s.id]:>6}")
+    print(f"{len(an.states)} states, {len(an.constraint)} constraint and "
+          f"{len(an.velocity)} velocity extremals")
+    return 0
