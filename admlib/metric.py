@@ -67,22 +67,23 @@ def mean_distance(poly, c) -> np.ndarray:
     P = _ccw(poly)
     c = np.asarray(c, float)
     area = polygon_area(P)
-    P1 = P
-    P2 = np.roll(P, -1, 0)
-    e = P2 - P1
+    e = np.roll(P, -1, 0) - P
     ln = np.hypot(e[:, 0], e[:, 1])
-    u = e / ln[:, None]                                    # (n, 2)
-    r1 = P1 - c[..., None, :]                              # (..., n, 2)
-    r2 = P2 - c[..., None, :]
-    h = u[:, 1] * r1[..., 0] - u[:, 0] * r1[..., 1]        # c left of edge → h > 0
-    s1 = np.sum(r1 * u, -1)
-    s2 = np.sum(r2 * u, -1)
-    d1 = np.hypot(r1[..., 0], r1[..., 1])
-    d2 = np.hypot(r2[..., 0], r2[..., 1])
+    ux, uy = e[:, 0] / ln, e[:, 1] / ln                    # (n,)
+    # components as contiguous (..., n) arrays: P_k − c for k and for k + 1 (a roll)
+    x1 = P[:, 0] - c[..., 0, None]
+    y1 = P[:, 1] - c[..., 1, None]
+    x2 = np.roll(x1, -1, -1)
+    y2 = np.roll(y1, -1, -1)
+    h = uy * x1 - ux * y1                                  # c left of edge → h > 0
+    s1 = x1 * ux + y1 * uy
+    s2 = x2 * ux + y2 * uy
+    d1 = np.hypot(x1, y1)
+    d2 = np.roll(d1, -1, -1)
     ah = np.abs(h)
     safe = np.where(ah > 0, ah, 1.0)
     logt = np.arcsinh(s2 / safe) - np.arcsinh(s1 / safe)
-    term = h * (d2 * s2 - d1 * s1) + np.where(ah > 0, h ** 3 * logt, 0.0)
+    term = h * (d2 * s2 - d1 * s1) + np.where(ah > 0, h * h * h * logt, 0.0)   # h*h*h: ** 3 is slow
     return np.sum(term, -1) / (6.0 * area)
 
 
