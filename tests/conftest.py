@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import numpy as np
 
-_GL_N = 16
+_GL_N = 12
 _X, _W = np.polynomial.legendre.leggauss(_GL_N)
 _X01, _W01 = 0.5 * (_X + 1.0), 0.5 * _W
-# graded breakpoints toward 0: 0, 2^-24, ..., 1/2, 1
-_BREAKS = np.concatenate([[0.0], 2.0 ** -np.arange(24, -1, -1)])
+# graded breakpoints toward 0: 0, 2^-16, ..., 1/2, 1
+_BREAKS = np.concatenate([[0.0], 2.0 ** -np.arange(16, -1, -1)])
 
 
 def _graded_rule():
