@@ -1,0 +1,17 @@
+"""admlib: admittance selection for force-guided assembly with optimal motion.
+
+A Python reimplementation of Rodriguez Anton (2013), *Admittance Selection for
+Force-Guided Assembly with Optimal Motion*.  The mathematics is fixed by THEORY.md;
+modules follow the thesis's concepts:
+
+- :mod:`admlib.geometry` — tasks, pegs, holes, bounds, penetration (§2–§3)
+- :mod:`admlib.screws` — twists, wrenches, the admittance and compliance centre (§1, §9)
+- :mod:`admlib.configs` — contact-state IDs and configuration sets (§4)
+- :mod:`admlib.contact` — contact-state enumeration and extremals (§4, §8)
+- :mod:`admlib.motion` — the control law, friction and the LCP (§5)
+- :mod:`admlib.reduction` — error reduction margins (§6)
+- :mod:`admlib.metric` — the ideal motion and the velocity metric Vm (§7)
+- :mod:`admlib.select` — the optimisers and the lower bound (§10)
+- :mod:`admlib.records`, :mod:`admlib.run` — the run record and one optimisation
+"""
+__version__ = "0.1.0"

@@ -25,7 +25,7 @@ import numpy as np
 
 from .screws import wrench
 
-__all__ = ["Motion", "contact_wrenches", "resolve_motion", "friction_corners",
+__all__ = ["Motion", "contact_wrenches", "resolve_motion", "prepare", "friction_corners",
            "MODE_FREE", "MODE_ONE", "MODE_TWO", "MODE_BOTH", "MODE_FAIL"]
 
 MODE_FREE, MODE_ONE, MODE_TWO, MODE_BOTH, MODE_FAIL = 0, 1, 2, 3, -1
@@ -95,7 +95,39 @@ def _sign_candidates(wt, t0, mu):
     return np.stack([plus, minus], -1)
 
 
-def resolve_motion(A, wn, wt, nc, t0, mu) -> Motion:
+def _dot3(a, b):
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def _shapes(A, wn, wt):
+    A = np.asarray(A, float)
+    if A.ndim == 2:
+        A = A[None]
+    wn = np.asarray(wn, float)
+    wt = np.asarray(wt, float)
+    if wn.ndim == 2:
+        wn, wt = wn[:, None], wt[:, None]
+    if wn.shape[1] == 1:
+        wn = np.concatenate([wn, np.zeros_like(wn)], 1)
+        wt = np.concatenate([wt, np.zeros_like(wt)], 1)
+    return A, wn, wt, wn.shape[0]
+
+
+def prepare(A, wn, wt):
+    """The friction-independent products A·w and w·A·w of :func:`resolve_motion`, so
+    several friction corners can share them (pass the result as ``prep``)."""
+    A, wn, wt, _ = _shapes(A, wn, wt)
+    AT = np.swapaxes(A, 1, 2)
+    An = [np.matmul(wn[None, :, i], AT) for i in (0, 1)]          # A·w_n,i  (C, K, 3)
+    At = [np.matmul(wt[None, :, i], AT) for i in (0, 1)]          # A·w_t,i
+    G = [[_dot3(wn[None, :, i], An[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_n,j
+    H = [[_dot3(wn[None, :, i], At[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_t,j
+    Tn = [[_dot3(wt[None, :, i], An[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_n,j
+    Tt = [[_dot3(wt[None, :, i], At[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_t,j
+    return An, At, G, H, Tn, Tt
+
+
+def resolve_motion(A, wn, wt, nc, t0, mu, prep=None) -> Motion:
     """Resolve the motion of every configuration under every admittance.
 
     ``A`` (C, 3, 3) or (3, 3); ``wn``, ``wt`` (K, 2, 3) (or (K, 3) for single contacts);
@@ -106,6 +138,10 @@ def resolve_motion(A, wn, wt, nc, t0, mu) -> Motion:
     assumed.  Two contacts: the four modes of the LCP (both held, one held and the other
     separating, none held); valid when exactly one mode is consistent.
 
+    Every candidate motion is t0 + φ1·A·w1 + φ2·A·w2 with w_i = w_ni + μ_i·s_i·w_ti, so
+    all mode tests reduce to products of the few (C, K) scalars w·A·w; the twist is
+    assembled once, for the chosen mode.
+
     >>> A = np.eye(3)[None]
     >>> n = np.array([[[0.7071, 0.7071], [-0.7071, 0.7071]]])      # a V notch
     >>> wn, wt = contact_wrenches(np.zeros((1, 2, 2)), n)
@@ -113,17 +149,7 @@ def resolve_motion(A, wn, wt, nc, t0, mu) -> Motion:
     >>> m.mode.tolist(), m.t.round(6).tolist()
     ([[3]], [[[0.0, 0.0, 0.0]]])
     """
-    A = np.asarray(A, float)
-    if A.ndim == 2:
-        A = A[None]
-    wn = np.asarray(wn, float)
-    wt = np.asarray(wt, float)
-    if wn.ndim == 2:
-        wn, wt = wn[:, None], wt[:, None]
-    K = wn.shape[0]
-    if wn.shape[1] == 1:
-        wn = np.concatenate([wn, np.zeros_like(wn)], 1)
-        wt = np.concatenate([wt, np.zeros_like(wt)], 1)
+    A, wn, wt, K = _shapes(A, wn, wt)
     nc = np.broadcast_to(np.asarray(nc, int), (K,))
     t0 = np.asarray(t0, float)
     mu = np.asarray(mu, float)
@@ -134,88 +160,94 @@ def resolve_motion(A, wn, wt, nc, t0, mu) -> Motion:
     if np.any(mu < 0):
         raise ValueError(f"friction must be ≥ 0, got {float(mu.min())!r}")
     C = A.shape[0]
-    signs = np.array([1.0, -1.0])
+    An, At, G, H, Tn, Tt = prepare(A, wn, wt) if prep is None else prep
+    n0 = wn @ t0                                                    # (K, 2)
+    d0 = wt @ t0
+    cand = [_sign_candidates(wt[:, i], t0, mu[:, i]) for i in (0, 1)]
+    fric = [mu[:, i] > 0 for i in (0, 1)]
+    signs = (1.0, -1.0)
 
-    # --- single-held candidates per contact i and sign ---------------------------
+    # single held contact i with sign s: φ, validity, and the other contact's normal speed
     held = {}
     for i in (0, 1):
-        cand = _sign_candidates(wt[:, i], t0, mu[:, i])          # (K, 2)
-        for j, s in enumerate(signs):
-            t, phi, ok = _single(A, wn[:, i], wt[:, i], t0, mu[:, i], np.full(K, s))
-            held[i, j] = (t, phi, ok & cand[None, :, j])
-    loaded = [_dot(wn[:, i], t0) < 0 for i in (0, 1)]             # (K,)
-
-    # --- one contact ------------------------------------------------------------
-    n_ok1 = held[0, 0][2].astype(int) + held[0, 1][2]
-    use_plus = held[0, 0][2] | ~held[0, 1][2]
-    t1 = np.where(use_plus[..., None], held[0, 0][0], held[0, 1][0])
-    phi1 = np.where(use_plus, held[0, 0][1], held[0, 1][1])
-    free1 = ~loaded[0]
-    t_single = np.where(free1[None, :, None], t0, t1)
-    valid_single = np.where(free1[None], True, n_ok1 == 1)
-    mode_single = np.where(free1[None], MODE_FREE, np.where(n_ok1 == 1, MODE_ONE, MODE_FAIL))
-    phi_single = np.stack([np.where(free1[None], 0.0, phi1), np.zeros((C, K))], -1)
-
-    # --- two contacts -------------------------------------------------------------
-    count = np.zeros((C, K), int)
-    t_two = np.broadcast_to(t0, (C, K, 3)).copy()
-    phi_two = np.zeros((C, K, 2))
-    mode_two = np.full((C, K), MODE_FAIL)
-    # free
-    ok = (_dot(wn[:, 0], t0) >= 0) & (_dot(wn[:, 1], t0) >= 0)
-    ok = np.broadcast_to(ok[None], (C, K))
-    count += ok
-    mode_two = np.where(ok, MODE_FREE, mode_two)
-    # one held, other separating
-    for i, mode in ((0, MODE_ONE), (1, MODE_TWO)):
         o = 1 - i
-        for j in (0, 1):
-            t, phi, okh = held[i, j]
-            okm = okh & (_dot(wn[None, :, o], t) > 0)
-            count += okm
-            t_two = np.where(okm[..., None], t, t_two)
-            ph = np.zeros((C, K, 2))
-            ph[..., i] = phi
-            phi_two = np.where(okm[..., None], ph, phi_two)
-            mode_two = np.where(okm, mode, mode_two)
-    # both held
-    cand = [_sign_candidates(wt[:, i], t0, mu[:, i]) for i in (0, 1)]
-    Nt = wn                                                         # (K, 2, 3)
-    rhs = -np.einsum("kij,j->ki", Nt, t0)                          # (K, 2)
-    guess_t = None
-    for j1, s1 in enumerate(signs):
-        for j2, s2 in enumerate(signs):
-            W = wn + (mu * np.array([s1, s2]))[..., None] * wt          # (K, 2, 3)
-            AW = np.einsum("cij,kmj->ckmi", A, W)                        # (C, K, 2, 3)
-            M = np.einsum("kri,ckmi->ckrm", Nt, AW)                      # (C, K, 2, 2)
-            det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
+        for j, s in enumerate(signs):
+            ms = mu[:, i] * s
+            den = G[i][i] + ms * H[i][i]
             with np.errstate(divide="ignore", invalid="ignore"):
-                p1 = (M[..., 1, 1] * rhs[None, :, 0] - M[..., 0, 1] * rhs[None, :, 1]) / det
-                p2 = (M[..., 0, 0] * rhs[None, :, 1] - M[..., 1, 0] * rhs[None, :, 0]) / det
-            good = np.isfinite(p1) & np.isfinite(p2) & (det != 0)
-            p1, p2 = np.where(good, p1, 0.0), np.where(good, p2, 0.0)
-            t = t0 + AW[..., 0, :] * p1[..., None] + AW[..., 1, :] * p2[..., None]
-            sl1 = -s1 * _dot(wt[None, :, 0], t)
-            sl2 = -s2 * _dot(wt[None, :, 1], t)
-            okb = (good & (p1 > 0) & (p2 > 0)
-                   & ((mu[:, 0] == 0)[None] | (sl1 > 0)) & ((mu[:, 1] == 0)[None] | (sl2 > 0))
-                   & (cand[0][None, :, j1] & cand[1][None, :, j2]))
-            count += okb
-            t_two = np.where(okb[..., None], t, t_two)
-            phi_two = np.where(okb[..., None], np.stack([p1, p2], -1), phi_two)
-            mode_two = np.where(okb, MODE_BOTH, mode_two)
-            if guess_t is None:
-                guess_t = t
-    valid_two = count == 1
-    mode_two = np.where(valid_two, mode_two, MODE_FAIL)
-    # a failed two-point configuration keeps its last consistent mode, else the both-held guess
-    t_two = np.where((count == 0)[..., None], guess_t, t_two)
+                phi = np.where(den != 0, -n0[:, i] / den, -np.inf)
+            phz = np.where(np.isfinite(phi), phi, 0.0)
+            slide = -s * (d0[:, i] + phz * (Tn[i][i] + ms * Tt[i][i]))
+            ok = (phi > 0) & (~fric[i] | (slide > 0)) & cand[i][:, j]
+            sep = n0[:, o] + phz * (G[o][i] + ms * H[o][i])
+            held[i, j] = (phz, ok, sep)
 
-    two = (nc == 2)[None]
-    return Motion(t=np.where(two[..., None], t_two, t_single),
-                  valid=np.where(two, valid_two, valid_single),
-                  mode=np.where(two, mode_two, mode_single),
-                  phi=np.where(two[..., None], phi_two, phi_single))
+    phi1 = np.zeros((C, K))
+    phi2 = np.zeros((C, K))
+    s1 = np.ones((C, K))
+    s2 = np.ones((C, K))
+    count = np.zeros((C, K), int)
+    mode = np.full((C, K), MODE_FAIL)
+
+    def take(mask, m, p1, p2, a1, a2):
+        nonlocal phi1, phi2, s1, s2, count, mode
+        count += mask
+        phi1 = np.where(mask, p1, phi1)
+        phi2 = np.where(mask, p2, phi2)
+        s1 = np.where(mask, a1, s1)
+        s2 = np.where(mask, a2, s2)
+        mode = np.where(mask, m, mode)
+
+    one = (nc == 1)[None]
+    two = ~one
+    # nominal-sign guess for configurations that fail (keeps t finite and meaningful)
+    j_nom = [np.where(cand[i][:, 0], 0, 1) for i in (0, 1)]
+    g1 = np.where(j_nom[0][None] == 0, held[0, 0][0], held[0, 1][0])
+    phi1 = np.where(n0[None, :, 0] < 0, g1, 0.0)
+    s1 = np.where(j_nom[0][None] == 0, 1.0, -1.0) * np.ones((C, 1))
+
+    # --- one contact: free, or held ------------------------------------------------
+    free1 = one & (n0[None, :, 0] >= 0)
+    take(free1, MODE_FREE, 0.0, 0.0, 1.0, 1.0)
+    for j, s in enumerate(signs):
+        phz, ok, _ = held[0, j]
+        take(one & ~free1 & ok, MODE_ONE, phz, 0.0, s, 1.0)
+
+    # --- two contacts: the four LCP modes --------------------------------------------
+    free2 = two & (n0[None, :, 0] >= 0) & (n0[None, :, 1] >= 0)
+    take(free2, MODE_FREE, 0.0, 0.0, 1.0, 1.0)
+    for j, s in enumerate(signs):
+        phz, ok, sep = held[0, j]
+        take(two & ok & (sep > 0), MODE_ONE, phz, 0.0, s, 1.0)
+        phz, ok, sep = held[1, j]
+        take(two & ok & (sep > 0), MODE_TWO, 0.0, phz, 1.0, s)
+    rhs1, rhs2 = -n0[:, 0], -n0[:, 1]
+    for j1, a in enumerate(signs):
+        for j2, b in enumerate(signs):
+            m1, m2 = mu[:, 0] * a, mu[:, 1] * b
+            M11 = G[0][0] + m1 * H[0][0]
+            M12 = G[0][1] + m2 * H[0][1]
+            M21 = G[1][0] + m1 * H[1][0]
+            M22 = G[1][1] + m2 * H[1][1]
+            det = M11 * M22 - M12 * M21
+            with np.errstate(divide="ignore", invalid="ignore"):
+                p1 = (M22 * rhs1 - M12 * rhs2) / det
+                p2 = (M11 * rhs2 - M21 * rhs1) / det
+            good = (det != 0) & np.isfinite(p1) & np.isfinite(p2)
+            p1 = np.where(good, p1, 0.0)
+            p2 = np.where(good, p2, 0.0)
+            sl1 = -a * (d0[:, 0] + p1 * (Tn[0][0] + m1 * Tt[0][0]) + p2 * (Tn[0][1] + m2 * Tt[0][1]))
+            sl2 = -b * (d0[:, 1] + p1 * (Tn[1][0] + m1 * Tt[1][0]) + p2 * (Tn[1][1] + m2 * Tt[1][1]))
+            ok = (two & good & (p1 > 0) & (p2 > 0) & (~fric[0] | (sl1 > 0))
+                  & (~fric[1] | (sl2 > 0)) & cand[0][:, j1] & cand[1][:, j2])
+            take(ok, MODE_BOTH, p1, p2, a, b)
+
+    valid = count == 1
+    mode = np.where(valid, mode, MODE_FAIL)
+    w1 = An[0] + (mu[None, :, 0] * s1)[..., None] * At[0]
+    w2 = An[1] + (mu[None, :, 1] * s2)[..., None] * At[1]
+    t = t0 + phi1[..., None] * w1 + phi2[..., None] * w2
+    return Motion(t=t, valid=valid, mode=mode, phi=np.stack([phi1, phi2], -1))
 
 
 def friction_corners(mu: float, nc):

@@ -18,7 +18,7 @@ import numpy as np
 from .geometry import rot2
 from .motion import friction_corners, resolve_motion
 
-__all__ = ["margin", "vertex_velocities", "guidance", "Guidance", "HOME_TOL"]
+__all__ = ["margin", "margin_matrix", "vertex_velocities", "guidance", "Guidance", "HOME_TOL"]
 
 HOME_TOL = 1e-9
 
@@ -34,26 +34,40 @@ def vertex_velocities(peg, q, t) -> np.ndarray:
     return (R[..., None, :, :] @ vb[..., None])[..., 0]
 
 
-def margin(peg, q, t) -> np.ndarray:
+def margin_matrix(peg, q) -> tuple[np.ndarray, np.ndarray]:
+    """Rows E_k with rate_k = −E_k·t for body twists t (THEORY §6), and a home mask.
+
+    rate_k = −(r_k − r_k*)·R(θ)(v + ω × p_k)/|r_k − r_k*| = −e_k·(v + ω × p_k), with
+    e_k = R(θ)ᵀ(r_k − r_k*)/|r_k − r_k*|, so E_k = (e_x, e_y, e_y·x_k − e_x·y_k).
+    Returns E (K, n, 3) and ``home`` (K, n), true for vertices within 1e-9 of home."""
+    peg = np.asarray(peg, float)
+    q = np.asarray(q, float)
+    R = rot2(q[..., 2])
+    r = np.einsum("...ij,nj->...ni", R, peg) + q[..., None, :2]    # (K, n, 2)
+    d = r - peg
+    dist = np.hypot(d[..., 0], d[..., 1])
+    home = dist <= HOME_TOL
+    e = np.einsum("...ji,...nj->...ni", R, d) / np.where(home, 1.0, dist)[..., None]
+    E = np.stack([e[..., 0], e[..., 1], e[..., 1] * peg[:, 0] - e[..., 0] * peg[:, 1]], -1)
+    return E, home
+
+
+def margin(peg, q, t, *, matrix=None) -> np.ndarray:
     """m = min over vertices k of −(r_k − r_k*)·v_k / |r_k − r_k*| (THEORY §6).
 
     ``q`` (K, 3) and ``t`` (C, K, 3) (or any broadcastable leading axes) → m (C, K).
     Vertices within 1e-9 of home are skipped; with every vertex home, m = +inf.
+    ``matrix``: a precomputed :func:`margin_matrix` of (peg, q).
 
     >>> peg = [[0.5, 0], [-0.5, 0], [-0.5, -1], [0.5, -1]]
     >>> float(margin(peg, [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]))     # moving away
     -1.0
     """
-    peg = np.asarray(peg, float)
-    q = np.asarray(q, float)
-    R = rot2(q[..., 2])
-    r = np.einsum("...ij,nj->...ni", R, peg) + q[..., None, :2]    # (K, n, 2)
-    d = r - peg                                                    # error of each vertex
-    dist = np.hypot(d[..., 0], d[..., 1])
-    v = vertex_velocities(peg, q, t)                               # (C, K, n, 2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rate = -np.sum(d * v, -1) / dist
-    rate = np.where(dist > HOME_TOL, rate, np.inf)
+    E, home = margin_matrix(peg, q) if matrix is None else matrix
+    t = np.asarray(t, float)
+    rate = -(E[..., 0] * t[..., None, 0] + E[..., 1] * t[..., None, 1]
+             + E[..., 2] * t[..., None, 2])
+    rate = np.where(home, np.inf, rate)
     return rate.min(-1)
 
 

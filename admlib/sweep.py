@@ -1,0 +1,385 @@
+"""Sweeps, the run cache and the executors (thesis §11, appendix F).
+
+A sweep is a list of :class:`RunSpec` (shape, AR, μ, objective, variant, seed).  Each
+run's record lives in the cache under ``data/runs/<shape>/<objective>[-no2p]/``, named
+by a stable hash of its task and options.  Records are written atomically by the
+parent process only, so an interrupted sweep leaves no partial file and a rerun
+resumes where it stopped.  A corrupt or schema-invalid file is reported and recomputed.
+
+Runs execute on any ``concurrent.futures``-style executor: local worker processes by
+default, or a Dask cluster (``distributed.Client(address).get_executor()``).  Each run
+seeds its own randomness inside the worker (:func:`admlib.select.genetic_search`).
+
+>>> specs = thesis_specs()
+>>> len(specs)
+1800
+>>> specs[0]
+RunSpec(shape='rect', ar=0.2, mu=0.3, objective='velocity', two_point=True, seed=1, generations=None)
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import sys
+import time
+import traceback
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .records import RecordError, dumps, read_record, task_key, write_record
+
+__all__ = ["RunSpec", "thesis_specs", "grid_specs", "run_spec", "record_path", "run_sweep",
+           "write_summary", "load_records", "parse_range", "add_commands", "DATA_DIR"]
+
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+THESIS_AR = tuple(round(0.2 * k, 1) for k in range(1, 101))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One optimisation of a sweep."""
+
+    shape: str
+    ar: float
+    mu: float
+    objective: str = "velocity"
+    two_point: bool = True
+    seed: int = 1
+    generations: int | None = None     # GA generations (None: the thesis's 300)
+
+    def task(self):
+        from .geometry import make_task
+        return make_task(self.shape, self.ar, self.mu)
+
+    def settings(self):
+        from .select import GASettings
+        if self.generations is None:
+            return GASettings()
+        return GASettings(generations=self.generations, runs=1 if self.generations < 20 else 4)
+
+    def options(self) -> dict:
+        from .run import options_of
+        return options_of(self.two_point, self.seed, self.settings())
+
+    def key(self) -> str:
+        return task_key(self.task().to_json(), self.objective, self.options())
+
+    @property
+    def variant(self) -> str:
+        return "default" if self.two_point else "no-two-point"
+
+    def label(self) -> str:
+        return (f"{self.shape} AR {self.ar:g} μ {self.mu:g} {self.objective}"
+                + ("" if self.two_point else " no-two-point"))
+
+
+def record_path(spec: RunSpec, data_dir=DATA_DIR) -> Path:
+    sub = spec.objective + ("" if spec.two_point else "-no2p")
+    name = f"{spec.shape}-ar{spec.ar:05.2f}-mu{spec.mu:.2f}-{spec.key()}.json"
+    return Path(data_dir) / "runs" / spec.shape / sub / name
+
+
+def thesis_specs(seed: int = 1) -> list[RunSpec]:
+    """The thesis's full data set (THEORY §11): 3 shapes × 100 AR × (velocity at μ 0.3,
+    0.5, 0.7; the friction baseline, evaluated at μ 0.3; no-two-point velocity at μ 0.3
+    and 0.7, for the stake 0.3 and 0.5) = 1,800 runs."""
+    out = []
+    for shape in ("rect", "tri", "stake"):
+        no2p = (0.3, 0.5) if shape == "stake" else (0.3, 0.7)
+        for ar in THESIS_AR:
+            for mu in (0.3, 0.5, 0.7):
+                out.append(RunSpec(shape, ar, mu, "velocity", True, seed))
+            out.append(RunSpec(shape, ar, 0.3, "friction", True, seed))
+            for mu in no2p:
+                out.append(RunSpec(shape, ar, mu, "velocity", False, seed))
+    return out
+
+
+def parse_range(text: str) -> list[float]:
+    """``0.2:20:0.2`` (inclusive) or ``2,6,12``.
+
+    >>> parse_range("0.2:1:0.2"), parse_range("2,6")
+    ([0.2, 0.4, 0.6, 0.8, 1.0], [2.0, 6.0])
+    >>> parse_range("5:1:1")
+    Traceback (most recent call last):
+    ...
+    ValueError: range 5:1:1 is inverted or empty
+    """
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"range must be start:stop:step, got {text!r}")
+        a, b, s = (float(x) for x in parts)
+        if s <= 0 or b < a:
+            raise ValueError(f"range {text} is inverted or empty")
+        n = int(math.floor((b - a) / s + 1e-9)) + 1
+        return [round(a + k * s, 10) for k in range(n)]
+    return [float(x) for x in text.split(",") if x.strip()]
+
+
+def grid_specs(shapes, ars, mus, objectives, variants=("default",), seed=1,
+               generations=None) -> list[RunSpec]:
+    out = []
+    for shape in shapes:
+        for ar in ars:
+            for obj in objectives:
+                for var in variants:
+                    for mu in (mus if obj == "velocity" else mus[:1]):
+                        out.append(RunSpec(shape, float(ar), float(mu), obj,
+                                           var != "no-two-point", seed, generations))
+    return list(dict.fromkeys(out))
+
+
+def run_spec(spec: RunSpec) -> dict:
+    """Run one spec (in a worker) and return its record; a failure returns a ``failed``
+    record carrying the error instead of raising."""
+    from . import __version__
+    from .run import optimize
+    t = time.perf_counter()
+    try:
+        task = spec.task()
+        return optimize(task, spec.objective, two_point=spec.two_point, seed=spec.seed,
+                        settings=spec.settings())
+    except Exception as exc:   # recorded, and the sweep goes on
+        try:
+            tj = spec.task().to_json()
+        except Exception:
+            tj = {"shape": spec.shape, "aspect_ratio": spec.ar, "mu": spec.mu}
+        return {"schema": "admlib.run/1", "task": tj, "objective": spec.objective,
+                "options": spec.options() if _safe_options(spec) else {},
+                "result": {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                           "traceback": traceback.format_exc(limit=5)},
+                "provenance": {"admlib": __version__,
+                               "elapsed_s": round(time.perf_counter() - t, 3)}}
+
+
+def _safe_options(spec):
+    try:
+        spec.options()
+        return True
+    except Exception:
+        return False
+
+
+def _cached(path: Path, log) -> bool:
+    if not path.exists():
+        return False
+    try:
+        rec = read_record(path)
+    except RecordError as e:
+        log(f"corrupt cache file, recomputing: {e}")
+        bad = path.with_suffix(".corrupt")
+        os.replace(path, bad)
+        return False
+    return rec["result"]["status"] != "failed"
+
+
+def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = None,
+              progress: bool | None = None, log=None) -> dict:
+    """Run every spec not already cached; write records atomically as they finish.
+
+    ``executor``: any concurrent.futures-style executor (``submit`` returning futures).
+    Without one, a local process pool of ``workers`` processes (default: all cores).
+    Returns counts {"done", "cached", "failed", "total"} and writes ``summary.csv``."""
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    data_dir = Path(data_dir)
+    specs = list(dict.fromkeys(specs))
+    todo, counts = [], {"done": 0, "cached": 0, "failed": 0, "total": len(specs)}
+    for s in specs:
+        if _cached(record_path(s, data_dir), log):
+            counts["cached"] += 1
+        else:
+            todo.append(s)
+    bar = None
+    show = sys.stderr.isatty() if progress is None else progress
+    if show:
+        from tqdm import tqdm
+        bar = tqdm(total=len(specs), initial=counts["cached"], desc="sweep", unit="run",
+                   file=sys.stderr, dynamic_ncols=True)
+
+    def post():
+        if bar is not None:
+            bar.set_postfix(done=counts["done"], cached=counts["cached"],
+                            failed=counts["failed"],
+                            remaining=len(specs) - counts["done"] - counts["cached"] - counts["failed"])
+
+    post()
+    own = executor is None and todo
+    if own:
+        import multiprocessing as mp
+        executor = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
+                                       mp_context=mp.get_context("spawn"))
+    try:
+        pending = {executor.submit(run_spec, s): s for s in todo}
+        while pending:
+            finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+            for f in finished:
+                s = pending.pop(f)
+                try:
+                    rec = f.result()
+                except Exception as exc:
+                    rec = {"schema": "admlib.run/1", "task": {}, "objective": s.objective,
+                           "options": {}, "result": {"status": "failed",
+                                                     "error": f"{type(exc).__name__}: {exc}"},
+                           "provenance": {}}
+                write_record(rec, record_path(s, data_dir))
+                if rec["result"]["status"] == "failed":
+                    counts["failed"] += 1
+                    log(f"failed: {s.label()}: {rec['result']['error']}")
+                else:
+                    counts["done"] += 1
+                if bar is not None:
+                    bar.update(1)
+                post()
+    finally:
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+        if bar is not None:
+            bar.close()
+    write_summary(specs, data_dir)
+    return counts
+
+
+SUMMARY_FIELDS = ["shape", "aspect_ratio", "mu", "objective", "variant", "seed", "status",
+                  "a11", "a12", "a13", "a22", "a23", "a33", "xcc", "ycc", "vm_worst",
+                  "vm_lower_bound", "gap", "mu_max", "min_margin", "dominating",
+                  "certification_violations", "elapsed_s", "file"]
+
+
+def _fmt(v):
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    return str(v)
+
+
+def summary_row(spec: RunSpec, rec: dict, path: Path, data_dir: Path) -> dict:
+    r = rec["result"]
+    row = {"shape": spec.shape, "aspect_ratio": spec.ar, "mu": spec.mu,
+           "objective": spec.objective, "variant": spec.variant, "seed": spec.seed,
+           "status": r["status"], "file": str(path.relative_to(data_dir)),
+           "elapsed_s": rec.get("provenance", {}).get("elapsed_s")}
+    if r["status"] != "failed":
+        A = r["admittance"]
+        row.update(a11=A[0][0], a12=A[0][1], a13=A[0][2], a22=A[1][1], a23=A[1][2],
+                   a33=A[2][2], xcc=r["compliance_center"][0], ycc=r["compliance_center"][1],
+                   vm_worst=r["vm_worst"], vm_lower_bound=r["vm_lower_bound"],
+                   gap=r["vm_worst"] - r["vm_lower_bound"], mu_max=r["mu_max"],
+                   min_margin=r["min_margin"], dominating=r["dominating"]["state"],
+                   certification_violations=rec["certification"]["violations"])
+    return row
+
+
+def write_summary(specs, data_dir=DATA_DIR) -> Path:
+    """``summary.csv``: one row per cached run of ``specs`` (elapsed time excluded from
+    nothing: it is the run's own recorded time, so the file is stable across rebuilds)."""
+    data_dir = Path(data_dir)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, SUMMARY_FIELDS, lineterminator="\n")
+    w.writeheader()
+    for s in specs:
+        p = record_path(s, data_dir)
+        if not p.exists():
+            continue
+        try:
+            rec = read_record(p)
+        except RecordError:
+            continue
+        w.writerow({k: _fmt(v) for k, v in summary_row(s, rec, p, data_dir).items()})
+    out = data_dir / "summary.csv"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".csv.tmp")
+    tmp.write_text(buf.getvalue())
+    os.replace(tmp, out)
+    return out
+
+
+def load_records(specs, data_dir=DATA_DIR, *, missing="skip"):
+    """Records of the specs from the cache, as a list of (spec, record)."""
+    out = []
+    for s in specs:
+        p = record_path(s, data_dir)
+        if not p.exists():
+            if missing == "raise":
+                raise FileNotFoundError(f"no cached run for {s.label()}: {p}")
+            continue
+        out.append((s, read_record(p)))
+    return out
+
+
+# ----------------------------------------------------------------------------
+# CLI
+# ----------------------------------------------------------------------------
+def _executor_for(a):
+    if a.scheduler:
+        from distributed import Client
+        client = Client(a.scheduler)
+        return client.get_executor(), client
+    return None, None
+
+
+def cmd_sweep(a) -> int:
+    shapes = [s.strip() for s in a.shape.split(",") if s.strip()]
+    for s in shapes:
+        if s not in ("rect", "tri", "stake"):
+            raise ValueError(f"shape must be rect, tri or stake, got {s!r}")
+    objectives = [o.strip() for o in a.objective.split(",")]
+    for o in objectives:
+        if o not in ("velocity", "friction"):
+            raise ValueError(f"objective must be velocity or friction, got {o!r}")
+    variants = [v.strip() for v in a.variant.split(",")]
+    specs = grid_specs(shapes, parse_range(a.ar), parse_range(a.mu), objectives, variants,
+                       a.seed, a.generations)
+    ex, client = _executor_for(a)
+    try:
+        c = run_sweep(specs, a.data_dir, executor=ex, workers=a.workers)
+    finally:
+        if client is not None:
+            client.close()
+    print(f"{c['total']} runs: {c['done']} done, {c['cached']} cached, {c['failed']} failed",
+          file=sys.stderr)
+    return 0 if c["failed"] == 0 else 1
+
+
+def cmd_runs(a) -> int:
+    ex, client = _executor_for(a)
+    try:
+        c = run_sweep(thesis_specs(a.seed), a.data_dir, executor=ex, workers=a.workers)
+    finally:
+        if client is not None:
+            client.close()
+    print(f"{c['total']} runs: {c['done']} done, {c['cached']} cached, {c['failed']} failed",
+          file=sys.stderr)
+    return 0 if c["failed"] == 0 else 1
+
+
+def add_commands(sub):
+    s = sub.add_parser("sweep", help="run a sweep over shapes × AR × μ × objective")
+    s.add_argument("--shape", default="rect,tri,stake")
+    s.add_argument("--ar", default="0.2:20:0.2")
+    s.add_argument("--mu", default="0.3,0.5,0.7")
+    s.add_argument("--objective", default="velocity,friction")
+    s.add_argument("--variant", default="default", help="default and/or no-two-point")
+    s.add_argument("--seed", type=int, default=1)
+    s.add_argument("--generations", type=int, default=None, help=argparse_suppress())
+    s.add_argument("--workers", type=int, default=None)
+    s.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:8786)")
+    s.add_argument("--data-dir", default=str(DATA_DIR))
+    s.set_defaults(fn=cmd_sweep)
+    r = sub.add_parser("runs", help="refresh the thesis's full data set (1,800 runs)")
+    r.add_argument("--seed", type=int, default=1)
+    r.add_argument("--workers", type=int, default=None)
+    r.add_argument("--scheduler", default=None)
+    r.add_argument("--data-dir", default=str(DATA_DIR))
+    r.set_defaults(fn=cmd_runs)
+
+
+def argparse_suppress():
+    import argparse
+    return argparse.SUPPRESS
