@@ -18,13 +18,17 @@ A configuration is *feasible* when ``bound_violation ≤ 0`` and
 ``penetration_depth ≤ TOL``; a state exists iff it has a feasible configuration with δ
 strictly inside its edge.
 
+>>> import math
 >>> from admlib.geometry import rect_task
 >>> an = analyse(rect_task(6))
 >>> [s.id for s in an.states]
 ['V4-E2', 'V7-E4', 'E3-V3', 'E4-V3', 'E6-V4', 'E7-V4', 'V4-E2 E6-V4', 'V7-E4 E4-V3']
->>> s = an.state("E4-V3")
->>> s.theta[1] == 0.0 and -0.02 < s.theta[0] < -0.015        # peg corner on the hole wall
-True
+>>> s = an.state("E4-V3")                  # peg corner V3 on the hole wall E4
+>>> [round(math.degrees(t), 3) for t in s.theta]
+[-5.0, 0.0]
+>>> d0, d1, lo, hi, _, _ = s.pieces[-1]     # deep in the hole: under 1.1° of play
+>>> round(d1, 6), round(math.degrees(lo), 3), hi
+(5.9, -1.05, 0.0)
 >>> len(an.velocity), an.constraint.uses[0]
 (18, 'constraint')
 """
@@ -446,6 +450,12 @@ def _single_states(task):
     exist = np.nonzero(has[:, 1:-1].any(1))[0]
     if len(exist) == 0:
         return [], p, []
+    # rows of the existing states again, now with the thin-set search (a grid miss next
+    # to the outermost hit must not be taken for the δ end)
+    ce = np.repeat(exist, len(u))
+    h2, _, _ = _theta_range(task, p, ce, (p.length[exist][:, None] * u[None, :]).ravel(),
+                            flush, refine=False)
+    has[exist] = h2.reshape(len(exist), len(u))
     # --- δ ends: bracket between the outermost feasible row and its infeasible neighbour
     a_l, b_l, a_h, b_h, fixed_l, fixed_h = [], [], [], [], [], []
     for k in exist:
@@ -646,10 +656,14 @@ def _build(task, ids, qs, use):
 
 
 def _config(task, s: ContactState, delta, theta):
-    from .configs import single_config, two_point_config
+    """q of state s at (δ, θ) (two-point: at θ), by the same arithmetic that the
+    feasibility search used, so a point found feasible stays feasible bit for bit."""
+    cs = parse_state(task, s.id)
+    p = _contact_params(task, cs)
+    theta = np.asarray(theta, float)
     if s.kind == "single":
-        return single_config(task, s.id, delta, theta)
-    return two_point_config(task, s.id, theta)[0]
+        return _q_single(p, np.zeros(theta.shape, int), np.asarray(delta, float), theta)
+    return _two_point(p, 0, 1, theta)[0]
 
 
 def constraint_extremals(task: Task, states) -> ConfigSet:
