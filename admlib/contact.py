@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .configs import ConfigSet, Contact, edge_length, parse_state
-from .geometry import Task, TaskError, bound_violation, make_task, penetration_depth, SHAPES
+from .geometry import SHAPES, Task, TaskError, bound_violation, make_task
 
 __all__ = ["TOL", "N_PIECES", "ContactState", "Analysis", "enumerate_states",
            "constraint_extremals", "velocity_extremals", "certification_grid", "analyse",
@@ -55,7 +55,6 @@ _ND = 17            # coarse δ rows (plus the two edge ends)
 _NT = 25            # uniform θ samples per row (plus flush angles and clusters)
 _CLUSTER = (1e-9, 1e-7, 1e-5, 1e-4, 1e-3)
 _M = 15             # points per multi-section step
-_STATS = {}
 _SUB = 2            # interior δ samples per piece
 
 
@@ -502,7 +501,6 @@ def _single_states(task):
                 b_ = D[e, idx[min(i + 1, span)]]
                 best.append([e, j, side, v[i], D[e, idx[i]], a_, b_, interior])
     ref = [b for b in best if b[7]]
-    _STATS['refined'] = len(ref)
     if ref:
         ce = np.array([exist[b[0]] for b in ref]); side = np.array([b[2] for b in ref])
         a_ = np.array([b[5] for b in ref]); b_ = np.array([b[6] for b in ref])
