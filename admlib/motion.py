@@ -95,6 +95,19 @@ def _sign_candidates(wt, t0, mu):
     return np.stack([plus, minus], -1)
 
 
+def _sign_options(d0, mu):
+    """Friction-sign options per contact as a list of (sign (K,), candidate mask (K,)).
+
+    The sign is −sign(w_t·t0); only at a tie (w_t·t0 = 0 with μ' > 0) are both signs
+    tried, so without ties there is a single option and no wasted work."""
+    tie = (np.abs(d0) <= _TIE) & (mu > 0)
+    s_nom = np.where(d0 > 0, -1.0, 1.0)
+    if not tie.any():
+        return [(s_nom, np.ones(len(d0), bool))]
+    return [(np.where(tie, 1.0, s_nom), np.ones(len(d0), bool)),
+            (np.full(len(d0), -1.0), tie)]
+
+
 def _dot3(a, b):
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
@@ -111,6 +124,39 @@ def _shapes(A, wn, wt):
         wn = np.concatenate([wn, np.zeros_like(wn)], 1)
         wt = np.concatenate([wt, np.zeros_like(wt)], 1)
     return A, wn, wt, wn.shape[0]
+
+
+def _resolve_single(A, wn, wt, t0, mu) -> Motion:
+    """The one-contact case of :func:`resolve_motion` alone (same rules, fewer arrays)."""
+    AT = np.swapaxes(A, 1, 2)
+    An = np.matmul(wn[None], AT)
+    At = np.matmul(wt[None], AT)
+    G, H = _dot3(wn[None], An), _dot3(wn[None], At)
+    Tn, Tt = _dot3(wt[None], An), _dot3(wt[None], At)
+    n0, d0 = wn @ t0, wt @ t0
+    fric = mu > 0
+    count = np.zeros(G.shape, int)
+    phi = np.zeros(G.shape)
+    sg = None
+    for k, (s, cnd) in enumerate(_sign_options(d0, mu)):
+        ms = mu * s
+        den = G + ms * H
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ph = np.where(den != 0, -n0 / den, -np.inf)
+        phz = np.where(np.isfinite(ph), ph, 0.0)
+        slide = -s * (d0 + phz * (Tn + ms * Tt))
+        ok = (ph > 0) & (~fric | (slide > 0)) & cnd
+        count = count + ok
+        if sg is None:                       # the nominal option is the default
+            phi, sg = phz, np.broadcast_to(s, G.shape)
+        phi = np.where(ok, phz, phi)
+        sg = np.where(ok, s, sg)
+    free = n0 >= 0
+    valid = free[None] | (count == 1)
+    phi = np.where(free[None], 0.0, phi)
+    t = t0 + phi[..., None] * (An + (mu * sg)[..., None] * At)
+    mode = np.where(free[None], MODE_FREE, np.where(valid, MODE_ONE, MODE_FAIL))
+    return Motion(t=t, valid=valid, mode=mode, phi=np.stack([phi, np.zeros_like(phi)], -1))
 
 
 def prepare(A, wn, wt):
@@ -159,39 +205,41 @@ def resolve_motion(A, wn, wt, nc, t0, mu, prep=None) -> Motion:
     mu = np.broadcast_to(mu, (K, 2))
     if np.any(mu < 0):
         raise ValueError(f"friction must be ≥ 0, got {float(mu.min())!r}")
+    if prep is None and np.all(nc == 1):
+        return _resolve_single(A, wn[:, 0], wt[:, 0], t0, mu[:, 0])
     C = A.shape[0]
     An, At, G, H, Tn, Tt = prepare(A, wn, wt) if prep is None else prep
     n0 = wn @ t0                                                    # (K, 2)
     d0 = wt @ t0
-    cand = [_sign_candidates(wt[:, i], t0, mu[:, i]) for i in (0, 1)]
     fric = [mu[:, i] > 0 for i in (0, 1)]
-    signs = (1.0, -1.0)
+    opts = [_sign_options(d0[:, i], mu[:, i]) for i in (0, 1)]
 
-    # single held contact i with sign s: φ, validity, and the other contact's normal speed
+    # single held contact i with sign option j: φ, validity, the other contact's normal speed
     held = {}
     for i in (0, 1):
         o = 1 - i
-        for j, s in enumerate(signs):
+        for j, (s, cnd) in enumerate(opts[i]):
             ms = mu[:, i] * s
             den = G[i][i] + ms * H[i][i]
             with np.errstate(divide="ignore", invalid="ignore"):
                 phi = np.where(den != 0, -n0[:, i] / den, -np.inf)
             phz = np.where(np.isfinite(phi), phi, 0.0)
             slide = -s * (d0[:, i] + phz * (Tn[i][i] + ms * Tt[i][i]))
-            ok = (phi > 0) & (~fric[i] | (slide > 0)) & cand[i][:, j]
+            ok = (phi > 0) & (~fric[i] | (slide > 0)) & cnd
             sep = n0[:, o] + phz * (G[o][i] + ms * H[o][i])
-            held[i, j] = (phz, ok, sep)
+            held[i, j] = (phz, ok, sep, s)
 
-    phi1 = np.zeros((C, K))
-    phi2 = np.zeros((C, K))
-    s1 = np.ones((C, K))
-    s2 = np.ones((C, K))
     count = np.zeros((C, K), int)
     mode = np.full((C, K), MODE_FAIL)
+    # nominal-sign guess for configurations that fail (keeps t finite and meaningful)
+    phi1 = np.where(n0[None, :, 0] < 0, held[0, 0][0], 0.0)
+    phi2 = np.zeros((C, K))
+    s1 = np.broadcast_to(opts[0][0][0], (C, K))
+    s2 = np.broadcast_to(opts[1][0][0], (C, K))
 
     def take(mask, m, p1, p2, a1, a2):
         nonlocal phi1, phi2, s1, s2, count, mode
-        count += mask
+        count = count + mask
         phi1 = np.where(mask, p1, phi1)
         phi2 = np.where(mask, p2, phi2)
         s1 = np.where(mask, a1, s1)
@@ -200,47 +248,44 @@ def resolve_motion(A, wn, wt, nc, t0, mu, prep=None) -> Motion:
 
     one = (nc == 1)[None]
     two = ~one
-    # nominal-sign guess for configurations that fail (keeps t finite and meaningful)
-    j_nom = [np.where(cand[i][:, 0], 0, 1) for i in (0, 1)]
-    g1 = np.where(j_nom[0][None] == 0, held[0, 0][0], held[0, 1][0])
-    phi1 = np.where(n0[None, :, 0] < 0, g1, 0.0)
-    s1 = np.where(j_nom[0][None] == 0, 1.0, -1.0) * np.ones((C, 1))
-
     # --- one contact: free, or held ------------------------------------------------
     free1 = one & (n0[None, :, 0] >= 0)
     take(free1, MODE_FREE, 0.0, 0.0, 1.0, 1.0)
-    for j, s in enumerate(signs):
-        phz, ok, _ = held[0, j]
+    for j in range(len(opts[0])):
+        phz, ok, _, s = held[0, j]
         take(one & ~free1 & ok, MODE_ONE, phz, 0.0, s, 1.0)
 
-    # --- two contacts: the four LCP modes --------------------------------------------
-    free2 = two & (n0[None, :, 0] >= 0) & (n0[None, :, 1] >= 0)
-    take(free2, MODE_FREE, 0.0, 0.0, 1.0, 1.0)
-    for j, s in enumerate(signs):
-        phz, ok, sep = held[0, j]
-        take(two & ok & (sep > 0), MODE_ONE, phz, 0.0, s, 1.0)
-        phz, ok, sep = held[1, j]
-        take(two & ok & (sep > 0), MODE_TWO, 0.0, phz, 1.0, s)
-    rhs1, rhs2 = -n0[:, 0], -n0[:, 1]
-    for j1, a in enumerate(signs):
-        for j2, b in enumerate(signs):
-            m1, m2 = mu[:, 0] * a, mu[:, 1] * b
-            M11 = G[0][0] + m1 * H[0][0]
-            M12 = G[0][1] + m2 * H[0][1]
-            M21 = G[1][0] + m1 * H[1][0]
-            M22 = G[1][1] + m2 * H[1][1]
-            det = M11 * M22 - M12 * M21
-            with np.errstate(divide="ignore", invalid="ignore"):
-                p1 = (M22 * rhs1 - M12 * rhs2) / det
-                p2 = (M11 * rhs2 - M21 * rhs1) / det
-            good = (det != 0) & np.isfinite(p1) & np.isfinite(p2)
-            p1 = np.where(good, p1, 0.0)
-            p2 = np.where(good, p2, 0.0)
-            sl1 = -a * (d0[:, 0] + p1 * (Tn[0][0] + m1 * Tt[0][0]) + p2 * (Tn[0][1] + m2 * Tt[0][1]))
-            sl2 = -b * (d0[:, 1] + p1 * (Tn[1][0] + m1 * Tt[1][0]) + p2 * (Tn[1][1] + m2 * Tt[1][1]))
-            ok = (two & good & (p1 > 0) & (p2 > 0) & (~fric[0] | (sl1 > 0))
-                  & (~fric[1] | (sl2 > 0)) & cand[0][:, j1] & cand[1][:, j2])
-            take(ok, MODE_BOTH, p1, p2, a, b)
+    if np.any(two):
+        # --- two contacts: the four LCP modes ----------------------------------------
+        free2 = two & (n0[None, :, 0] >= 0) & (n0[None, :, 1] >= 0)
+        take(free2, MODE_FREE, 0.0, 0.0, 1.0, 1.0)
+        for i, m in ((0, MODE_ONE), (1, MODE_TWO)):
+            for j in range(len(opts[i])):
+                phz, ok, sep, s = held[i, j]
+                if i == 0:
+                    take(two & ok & (sep > 0), m, phz, 0.0, s, 1.0)
+                else:
+                    take(two & ok & (sep > 0), m, 0.0, phz, 1.0, s)
+        rhs1, rhs2 = -n0[:, 0], -n0[:, 1]
+        for a, c1 in opts[0]:
+            for b, c2 in opts[1]:
+                m1, m2 = mu[:, 0] * a, mu[:, 1] * b
+                M11 = G[0][0] + m1 * H[0][0]
+                M12 = G[0][1] + m2 * H[0][1]
+                M21 = G[1][0] + m1 * H[1][0]
+                M22 = G[1][1] + m2 * H[1][1]
+                det = M11 * M22 - M12 * M21
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    p1 = (M22 * rhs1 - M12 * rhs2) / det
+                    p2 = (M11 * rhs2 - M21 * rhs1) / det
+                good = (det != 0) & np.isfinite(p1) & np.isfinite(p2)
+                p1 = np.where(good, p1, 0.0)
+                p2 = np.where(good, p2, 0.0)
+                sl1 = -a * (d0[:, 0] + p1 * (Tn[0][0] + m1 * Tt[0][0]) + p2 * (Tn[0][1] + m2 * Tt[0][1]))
+                sl2 = -b * (d0[:, 1] + p1 * (Tn[1][0] + m1 * Tt[1][0]) + p2 * (Tn[1][1] + m2 * Tt[1][1]))
+                ok = (two & good & (p1 > 0) & (p2 > 0) & (~fric[0] | (sl1 > 0))
+                      & (~fric[1] | (sl2 > 0)) & c1 & c2)
+                take(ok, MODE_BOTH, p1, p2, a, b)
 
     valid = count == 1
     mode = np.where(valid, mode, MODE_FAIL)

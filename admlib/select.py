@@ -113,25 +113,25 @@ def constraint_margins(A, task: Task, cs: ConfigSet, mu: float):
         A = A[None]
     C, K = A.shape[0], len(cs)
     corners = _corner_list(mu, cs.nc)
-    ms = np.full((len(corners), C, K), np.inf)
+    nco = len(corners)
+    ms = np.full((nco, C, K), np.inf)
     valid = np.ones((C, K), bool)
-    mat = _margin_matrix(task, cs)
-    for rows, cl in ((cs.nc == 1, corners[:2]), (cs.nc == 2, corners)):
+    E, home = _margin_matrix(task, cs)
+    for rows, cl in ((cs.nc == 1, corners[:min(2, nco)]), (cs.nc == 2, corners)):
         if not rows.any():
             continue
         idx = np.nonzero(rows)[0]
-        wn, wt, nc = cs.wn[idx], cs.wt[idx], cs.nc[idx]
-        prep = prepare(A, wn, wt)
-        E, home = mat[0][idx], mat[1][idx]
-        for k, c in enumerate(cl):
-            mot = resolve_motion(A, wn, wt, nc, task.t0, c[idx], prep=prep)
-            m = vertex_margin(task.peg, None, mot.t, matrix=(E, home))
-            ms[k][:, idx] = np.where(mot.valid, m, -np.inf)
-            valid[:, idx] &= mot.valid
-    if len(corners) > 2 and np.any(cs.nc == 1):
-        # single-contact rows have only two corners: repeat their values
-        one = np.nonzero(cs.nc == 1)[0]
-        ms[2:][:, :, one] = ms[:2][:, :, one]
+        n = len(cl)
+        # all corners in one call: configurations tiled along K
+        tile = np.tile(idx, n)
+        mu_rows = np.concatenate([c[idx] for c in cl])
+        mot = resolve_motion(A, cs.wn[tile], cs.wt[tile], cs.nc[tile], task.t0, mu_rows)
+        m = vertex_margin(task.peg, None, mot.t, matrix=(E[tile], home[tile]))
+        m = np.where(mot.valid, m, -np.inf).reshape(C, n, len(idx))
+        ms[:n, :, idx] = np.swapaxes(m, 0, 1)
+        if n < nco:
+            ms[n:, :, idx] = ms[:1, :, idx] if n == 1 else np.swapaxes(m, 0, 1)[np.arange(nco - n) % n]
+        valid[:, idx] &= mot.valid.reshape(C, n, len(idx)).all(1)
     return ms, valid
 
 
