@@ -25,7 +25,7 @@ import numpy as np
 
 from .screws import wrench
 
-__all__ = ["Motion", "contact_wrenches", "resolve_motion", "prepare", "friction_corners",
+__all__ = ["Motion", "contact_wrenches", "resolve_motion", "resolve_corners", "friction_corners",
            "MODE_FREE", "MODE_ONE", "MODE_TWO", "MODE_BOTH", "MODE_FAIL"]
 
 MODE_FREE, MODE_ONE, MODE_TWO, MODE_BOTH, MODE_FAIL = 0, 1, 2, 3, -1
@@ -96,16 +96,17 @@ def _sign_candidates(wt, t0, mu):
 
 
 def _sign_options(d0, mu):
-    """Friction-sign options per contact as a list of (sign (K,), candidate mask (K,)).
+    """Friction-sign options per contact as a list of (sign, candidate mask).
 
-    The sign is −sign(w_t·t0); only at a tie (w_t·t0 = 0 with μ' > 0) are both signs
-    tried, so without ties there is a single option and no wasted work."""
+    ``d0`` (K,) = w_t·t0; ``mu`` (n, K).  The sign is −sign(w_t·t0); only at a tie
+    (w_t·t0 = 0 with μ' > 0) are both signs tried, so without ties there is a single
+    option and no wasted work."""
     tie = (np.abs(d0) <= _TIE) & (mu > 0)
     s_nom = np.where(d0 > 0, -1.0, 1.0)
+    ones = np.ones(mu.shape, bool)
     if not tie.any():
-        return [(s_nom, np.ones(len(d0), bool))]
-    return [(np.where(tie, 1.0, s_nom), np.ones(len(d0), bool)),
-            (np.full(len(d0), -1.0), tie)]
+        return [(s_nom, ones)]
+    return [(np.where(tie, 1.0, s_nom), ones), (np.full(mu.shape, -1.0), tie)]
 
 
 def _dot3(a, b):
@@ -126,19 +127,34 @@ def _shapes(A, wn, wt):
     return A, wn, wt, wn.shape[0]
 
 
-def _resolve_single(A, wn, wt, t0, mu) -> Motion:
-    """The one-contact case of :func:`resolve_motion` alone (same rules, fewer arrays)."""
+def _mu_rows(mu, K):
+    """Friction as (n, K, 2): n friction corners × K configurations × 2 contacts."""
+    mu = np.asarray(mu, float)
+    if mu.ndim <= 1:
+        mu = np.broadcast_to(mu, (K,))
+        mu = np.stack([mu, mu], -1)
+    if mu.ndim == 2:
+        mu = mu[None]
+    mu = np.broadcast_to(mu, (mu.shape[0], K, 2))
+    if np.any(mu < 0):
+        raise ValueError(f"friction must be ≥ 0, got {float(mu.min())!r}")
+    return mu
+
+
+def _single(A, wn, wt, t0, mu) -> Motion:
+    """One contact: free when w_n·t0 ≥ 0, else held with friction opposing the nominal
+    sliding.  ``mu`` (n, K); results (C, n, K, ...)."""
     AT = np.swapaxes(A, 1, 2)
-    An = np.matmul(wn[None], AT)
-    At = np.matmul(wt[None], AT)
-    G, H = _dot3(wn[None], An), _dot3(wn[None], At)
-    Tn, Tt = _dot3(wt[None], An), _dot3(wt[None], At)
-    n0, d0 = wn @ t0, wt @ t0
+    An = np.matmul(wn[None], AT)[:, None]                 # (C, 1, K, 3)
+    At = np.matmul(wt[None], AT)[:, None]
+    G, H = _dot3(wn, An), _dot3(wn, At)                   # (C, 1, K)
+    Tn, Tt = _dot3(wt, An), _dot3(wt, At)
+    n0, d0 = wn @ t0, wt @ t0                             # (K,)
     fric = mu > 0
-    count = np.zeros(G.shape, int)
-    phi = np.zeros(G.shape)
-    sg = None
-    for k, (s, cnd) in enumerate(_sign_options(d0, mu)):
+    shape = (A.shape[0],) + mu.shape
+    count = np.zeros(shape, int)
+    phi = sg = None
+    for s, cnd in _sign_options(d0, mu):
         ms = mu * s
         den = G + ms * H
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -147,79 +163,44 @@ def _resolve_single(A, wn, wt, t0, mu) -> Motion:
         slide = -s * (d0 + phz * (Tn + ms * Tt))
         ok = (ph > 0) & (~fric | (slide > 0)) & cnd
         count = count + ok
-        if sg is None:                       # the nominal option is the default
-            phi, sg = phz, np.broadcast_to(s, G.shape)
-        phi = np.where(ok, phz, phi)
-        sg = np.where(ok, s, sg)
+        if phi is None:                                   # the nominal option by default
+            phi, sg = phz, np.broadcast_to(s, shape)
+        else:
+            phi = np.where(ok, phz, phi)
+            sg = np.where(ok, s, sg)
     free = n0 >= 0
-    valid = free[None] | (count == 1)
-    phi = np.where(free[None], 0.0, phi)
+    valid = free | (count == 1)
+    phi = np.where(free, 0.0, phi)
     t = t0 + phi[..., None] * (An + (mu * sg)[..., None] * At)
-    mode = np.where(free[None], MODE_FREE, np.where(valid, MODE_ONE, MODE_FAIL))
+    mode = np.where(free, MODE_FREE, np.where(valid, MODE_ONE, MODE_FAIL))
     return Motion(t=t, valid=valid, mode=mode, phi=np.stack([phi, np.zeros_like(phi)], -1))
 
 
-def prepare(A, wn, wt):
-    """The friction-independent products A·w and w·A·w of :func:`resolve_motion`, so
-    several friction corners can share them (pass the result as ``prep``)."""
-    A, wn, wt, _ = _shapes(A, wn, wt)
+def _double(A, wn, wt, nc, t0, mu) -> Motion:
+    """One or two contacts, the two-contact rows by the four LCP modes.  ``mu`` (n, K, 2);
+    results (C, n, K, ...).  Every candidate motion is t0 + φ1·A·w1 + φ2·A·w2 with
+    w_i = w_n,i + μ_i·s_i·w_t,i, so all mode tests are products of the (C, K) scalars
+    w·A·w, computed once for all friction corners."""
     AT = np.swapaxes(A, 1, 2)
-    An = [np.matmul(wn[None, :, i], AT) for i in (0, 1)]          # A·w_n,i  (C, K, 3)
-    At = [np.matmul(wt[None, :, i], AT) for i in (0, 1)]          # A·w_t,i
-    G = [[_dot3(wn[None, :, i], An[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_n,j
-    H = [[_dot3(wn[None, :, i], At[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_t,j
-    Tn = [[_dot3(wt[None, :, i], An[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_n,j
-    Tt = [[_dot3(wt[None, :, i], At[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_t,j
-    return An, At, G, H, Tn, Tt
-
-
-def resolve_motion(A, wn, wt, nc, t0, mu, prep=None) -> Motion:
-    """Resolve the motion of every configuration under every admittance.
-
-    ``A`` (C, 3, 3) or (3, 3); ``wn``, ``wt`` (K, 2, 3) (or (K, 3) for single contacts);
-    ``nc`` (K,); ``t0`` (3,); ``mu``: friction per contact, scalar, (K,) or (K, 2).
-
-    One contact: free when w_n·t0 ≥ 0; otherwise the contact is held with friction
-    opposing the nominally driven sliding; valid when φ > 0 and the sliding is as
-    assumed.  Two contacts: the four modes of the LCP (both held, one held and the other
-    separating, none held); valid when exactly one mode is consistent.
-
-    Every candidate motion is t0 + φ1·A·w1 + φ2·A·w2 with w_i = w_ni + μ_i·s_i·w_ti, so
-    all mode tests reduce to products of the few (C, K) scalars w·A·w; the twist is
-    assembled once, for the chosen mode.
-
-    >>> A = np.eye(3)[None]
-    >>> n = np.array([[[0.7071, 0.7071], [-0.7071, 0.7071]]])      # a V notch
-    >>> wn, wt = contact_wrenches(np.zeros((1, 2, 2)), n)
-    >>> m = resolve_motion(A, wn, wt, [2], [0.0, -1.0, 0.0], 0.0)
-    >>> m.mode.tolist(), m.t.round(6).tolist()
-    ([[3]], [[[0.0, 0.0, 0.0]]])
-    """
-    A, wn, wt, K = _shapes(A, wn, wt)
-    nc = np.broadcast_to(np.asarray(nc, int), (K,))
-    t0 = np.asarray(t0, float)
-    mu = np.asarray(mu, float)
-    if mu.ndim < 2:
-        mu = np.broadcast_to(mu, (K,))
-        mu = np.stack([mu, mu], -1)
-    mu = np.broadcast_to(mu, (K, 2))
-    if np.any(mu < 0):
-        raise ValueError(f"friction must be ≥ 0, got {float(mu.min())!r}")
-    if prep is None and np.all(nc == 1):
-        return _resolve_single(A, wn[:, 0], wt[:, 0], t0, mu[:, 0])
-    C = A.shape[0]
-    An, At, G, H, Tn, Tt = prepare(A, wn, wt) if prep is None else prep
+    An = [np.matmul(wn[None, :, i], AT)[:, None] for i in (0, 1)]   # (C, 1, K, 3)
+    At = [np.matmul(wt[None, :, i], AT)[:, None] for i in (0, 1)]
+    G = [[_dot3(wn[:, i], An[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_n,j (C,1,K)
+    H = [[_dot3(wn[:, i], At[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_t,j
+    Tn = [[_dot3(wt[:, i], An[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_n,j
+    Tt = [[_dot3(wt[:, i], At[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_t,j
     n0 = wn @ t0                                                    # (K, 2)
     d0 = wt @ t0
-    fric = [mu[:, i] > 0 for i in (0, 1)]
-    opts = [_sign_options(d0[:, i], mu[:, i]) for i in (0, 1)]
+    mus = [mu[..., 0], mu[..., 1]]                                  # (n, K)
+    fric = [m > 0 for m in mus]
+    opts = [_sign_options(d0[:, i], mus[i]) for i in (0, 1)]
+    shape = (A.shape[0],) + mus[0].shape
 
     # single held contact i with sign option j: φ, validity, the other contact's normal speed
     held = {}
     for i in (0, 1):
         o = 1 - i
         for j, (s, cnd) in enumerate(opts[i]):
-            ms = mu[:, i] * s
+            ms = mus[i] * s
             den = G[i][i] + ms * H[i][i]
             with np.errstate(divide="ignore", invalid="ignore"):
                 phi = np.where(den != 0, -n0[:, i] / den, -np.inf)
@@ -229,47 +210,29 @@ def resolve_motion(A, wn, wt, nc, t0, mu, prep=None) -> Motion:
             sep = n0[:, o] + phz * (G[o][i] + ms * H[o][i])
             held[i, j] = (phz, ok, sep, s)
 
-    count = np.zeros((C, K), int)
-    mode = np.full((C, K), MODE_FAIL)
-    # nominal-sign guess for configurations that fail (keeps t finite and meaningful)
-    phi1 = np.where(n0[None, :, 0] < 0, held[0, 0][0], 0.0)
-    phi2 = np.zeros((C, K))
-    s1 = np.broadcast_to(opts[0][0][0], (C, K))
-    s2 = np.broadcast_to(opts[1][0][0], (C, K))
-
-    def take(mask, m, p1, p2, a1, a2):
-        nonlocal phi1, phi2, s1, s2, count, mode
-        count = count + mask
-        phi1 = np.where(mask, p1, phi1)
-        phi2 = np.where(mask, p2, phi2)
-        s1 = np.where(mask, a1, s1)
-        s2 = np.where(mask, a2, s2)
-        mode = np.where(mask, m, mode)
-
-    one = (nc == 1)[None]
+    one = nc == 1
     two = ~one
-    # --- one contact: free, or held ------------------------------------------------
-    free1 = one & (n0[None, :, 0] >= 0)
-    take(free1, MODE_FREE, 0.0, 0.0, 1.0, 1.0)
+    # candidates: (mask, mode, φ1, φ2, s1, s2); the first is the fallback guess
+    cands = [(np.zeros(shape, bool), MODE_FAIL,
+              np.where(n0[:, 0] < 0, held[0, 0][0], 0.0), 0.0, opts[0][0][0], opts[1][0][0])]
+    free1 = one & (n0[:, 0] >= 0)
+    cands.append((np.broadcast_to(free1, shape), MODE_FREE, 0.0, 0.0, 1.0, 1.0))
     for j in range(len(opts[0])):
         phz, ok, _, s = held[0, j]
-        take(one & ~free1 & ok, MODE_ONE, phz, 0.0, s, 1.0)
-
+        cands.append((one & ~free1 & ok, MODE_ONE, phz, 0.0, s, 1.0))
     if np.any(two):
-        # --- two contacts: the four LCP modes ----------------------------------------
-        free2 = two & (n0[None, :, 0] >= 0) & (n0[None, :, 1] >= 0)
-        take(free2, MODE_FREE, 0.0, 0.0, 1.0, 1.0)
-        for i, m in ((0, MODE_ONE), (1, MODE_TWO)):
-            for j in range(len(opts[i])):
-                phz, ok, sep, s = held[i, j]
-                if i == 0:
-                    take(two & ok & (sep > 0), m, phz, 0.0, s, 1.0)
-                else:
-                    take(two & ok & (sep > 0), m, 0.0, phz, 1.0, s)
+        free2 = two & (n0[:, 0] >= 0) & (n0[:, 1] >= 0)
+        cands.append((np.broadcast_to(free2, shape), MODE_FREE, 0.0, 0.0, 1.0, 1.0))
+        for j in range(len(opts[0])):
+            phz, ok, sep, s = held[0, j]
+            cands.append((two & ok & (sep > 0), MODE_ONE, phz, 0.0, s, 1.0))
+        for j in range(len(opts[1])):
+            phz, ok, sep, s = held[1, j]
+            cands.append((two & ok & (sep > 0), MODE_TWO, 0.0, phz, 1.0, s))
         rhs1, rhs2 = -n0[:, 0], -n0[:, 1]
         for a, c1 in opts[0]:
             for b, c2 in opts[1]:
-                m1, m2 = mu[:, 0] * a, mu[:, 1] * b
+                m1, m2 = mus[0] * a, mus[1] * b
                 M11 = G[0][0] + m1 * H[0][0]
                 M12 = G[0][1] + m2 * H[0][1]
                 M21 = G[1][0] + m1 * H[1][0]
@@ -285,14 +248,63 @@ def resolve_motion(A, wn, wt, nc, t0, mu, prep=None) -> Motion:
                 sl2 = -b * (d0[:, 1] + p1 * (Tn[1][0] + m1 * Tt[1][0]) + p2 * (Tn[1][1] + m2 * Tt[1][1]))
                 ok = (two & good & (p1 > 0) & (p2 > 0) & (~fric[0] | (sl1 > 0))
                       & (~fric[1] | (sl2 > 0)) & c1 & c2)
-                take(ok, MODE_BOTH, p1, p2, a, b)
+                cands.append((ok, MODE_BOTH, p1, p2, a, b))
 
+    masks = np.stack([np.broadcast_to(c[0], shape) for c in cands])
+    count = masks.sum(0)
+    pick = np.where(count > 0, np.argmax(masks, 0), 0)
     valid = count == 1
-    mode = np.where(valid, mode, MODE_FAIL)
-    w1 = An[0] + (mu[None, :, 0] * s1)[..., None] * At[0]
-    w2 = An[1] + (mu[None, :, 1] * s2)[..., None] * At[1]
+
+    def gather(k):
+        vals = np.stack([np.broadcast_to(c[k], shape) for c in cands])
+        return np.take_along_axis(vals, pick[None], 0)[0]
+
+    phi1, phi2, s1, s2 = gather(2), gather(3), gather(4), gather(5)
+    mode = np.where(valid, np.array([c[1] for c in cands])[pick], MODE_FAIL)
+    w1 = An[0] + (mus[0] * s1)[..., None] * At[0]
+    w2 = An[1] + (mus[1] * s2)[..., None] * At[1]
     t = t0 + phi1[..., None] * w1 + phi2[..., None] * w2
     return Motion(t=t, valid=valid, mode=mode, phi=np.stack([phi1, phi2], -1))
+
+
+def resolve_corners(A, wn, wt, nc, t0, mu) -> Motion:
+    """:func:`resolve_motion` at several friction settings at once.
+
+    ``mu`` (n, K, 2); results carry a friction axis: ``t`` (C, n, K, 3), ``valid`` (C, n, K).
+    The friction-independent products are computed once for all n settings."""
+    A, wn, wt, K = _shapes(A, wn, wt)
+    nc = np.broadcast_to(np.asarray(nc, int), (K,))
+    t0 = np.asarray(t0, float)
+    mu = _mu_rows(mu, K)
+    if np.all(nc == 1):
+        return _single(A, wn[:, 0], wt[:, 0], t0, mu[..., 0])
+    return _double(A, wn, wt, nc, t0, mu)
+
+
+def resolve_motion(A, wn, wt, nc, t0, mu) -> Motion:
+    """Resolve the motion of every configuration under every admittance (THEORY §5).
+
+    ``A`` (C, 3, 3) or (3, 3); ``wn``, ``wt`` (K, 2, 3) (or (K, 3) for single contacts);
+    ``nc`` (K,); ``t0`` (3,); ``mu``: friction per contact, scalar, (K,) or (K, 2).
+
+    One contact: free when w_n·t0 ≥ 0; otherwise the contact is held with friction
+    opposing the nominally driven sliding; valid when φ > 0 and the sliding is as
+    assumed.  Two contacts: the four modes of the LCP (both held, one held and the other
+    separating, none held); valid when exactly one mode is consistent.
+
+    >>> A = np.eye(3)[None]
+    >>> n = np.array([[[0.7071, 0.7071], [-0.7071, 0.7071]]])      # a V notch
+    >>> wn, wt = contact_wrenches(np.zeros((1, 2, 2)), n)
+    >>> m = resolve_motion(A, wn, wt, [2], [0.0, -1.0, 0.0], 0.0)
+    >>> m.mode.tolist(), m.t.round(6).tolist()
+    ([[3]], [[[0.0, 0.0, 0.0]]])
+    """
+    A, wn, wt, K = _shapes(A, wn, wt)
+    mu = np.asarray(mu, float)
+    if mu.ndim > 2:
+        raise ValueError(f"mu must be a scalar, (K,) or (K, 2), got shape {mu.shape}")
+    m = resolve_corners(A, wn, wt, nc, t0, mu)
+    return Motion(t=m.t[:, 0], valid=m.valid[:, 0], mode=m.mode[:, 0], phi=m.phi[:, 0])
 
 
 def friction_corners(mu: float, nc):

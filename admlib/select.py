@@ -26,7 +26,7 @@ from scipy.optimize import minimize
 from .configs import ConfigSet
 from .geometry import Task
 from .metric import ideal_twist, second_moments, velocity_metric
-from .motion import friction_corners, prepare, resolve_motion
+from .motion import friction_corners, resolve_corners, resolve_motion
 from .reduction import margin as vertex_margin, margin_matrix
 from .screws import admittance_from_params, params_from_admittance
 
@@ -122,16 +122,14 @@ def constraint_margins(A, task: Task, cs: ConfigSet, mu: float):
             continue
         idx = np.nonzero(rows)[0]
         n = len(cl)
-        # all corners in one call: configurations tiled along K
-        tile = np.tile(idx, n)
-        mu_rows = np.concatenate([c[idx] for c in cl])
-        mot = resolve_motion(A, cs.wn[tile], cs.wt[tile], cs.nc[tile], task.t0, mu_rows)
-        m = vertex_margin(task.peg, None, mot.t, matrix=(E[tile], home[tile]))
-        m = np.where(mot.valid, m, -np.inf).reshape(C, n, len(idx))
+        mus = np.stack([c[idx] for c in cl])                           # (n, k, 2)
+        mot = resolve_corners(A, cs.wn[idx], cs.wt[idx], cs.nc[idx], task.t0, mus)
+        m = vertex_margin(task.peg, None, mot.t, matrix=(E[idx], home[idx]))   # (C, n, k)
+        m = np.where(mot.valid, m, -np.inf)
         ms[:n, :, idx] = np.swapaxes(m, 0, 1)
         if n < nco:
-            ms[n:, :, idx] = ms[:1, :, idx] if n == 1 else np.swapaxes(m, 0, 1)[np.arange(nco - n) % n]
-        valid[:, idx] &= mot.valid.reshape(C, n, len(idx)).all(1)
+            ms[n:, :, idx] = np.swapaxes(m, 0, 1)[np.arange(nco - n) % n]
+        valid[:, idx] &= mot.valid.all(1)
     return ms, valid
 
 
@@ -389,36 +387,48 @@ def lower_bound(task: Task, vs: ConfigSet) -> tuple[float, np.ndarray]:
     """LB = max_k LB_k (THEORY §10): no admittance has a worst Vm below it.
 
     LB_k = min of Vm(t, t_i,k) over the plane {t : w_n·t = 0} of each loaded contact
-    (the best constrained motion t_ic of thesis fig 2.7); Vm(t0, t_i,k) when unloaded."""
+    (the best constrained motion t_ic of thesis fig 2.7); Vm(t0, t_i,k) when unloaded.
+    Every plane's convex 2-D problem is solved at once by a vectorised pattern search
+    (compass and diagonal polls, step doubling on success, halving on failure)."""
     if vs is None or not len(vs):
         return 0.0, np.zeros(0)
     t0 = task.t0
     ti = ideal_twist(task, vs.q)
     S = second_moments(task.peg)
     peg = task.peg
-    out = np.empty(len(vs))
+    out = np.asarray(velocity_metric(t0, ti, peg, moments=S), float).copy()
+    rows, bases = [], []
     for k in range(len(vs)):
         loaded = [i for i in range(vs.nc[k]) if vs.wn[k, i] @ t0 < 0]
-        if not loaded:
-            out[k] = float(velocity_metric(t0, ti[k], peg, moments=S))
-            continue
-        best = math.inf
+        if loaded:
+            out[k] = np.inf
         for i in loaded:
-            n = vs.wn[k, i]
-            # orthonormal basis of the plane {t : n·t = 0}
-            _, _, Vt = np.linalg.svd(n[None])
-            B = Vt[1:].T                                            # (3, 2)
-            z0 = B.T @ ti[k]
-
-            def f(z):
-                return float(velocity_metric(B @ z, ti[k], peg, moments=S))
-
-            r = minimize(f, z0, method="Nelder-Mead",
-                         options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 4000})
-            r2 = minimize(f, r.x, method="Nelder-Mead",
-                          options={"xatol": 1e-12, "fatol": 1e-14, "maxiter": 4000})
-            best = min(best, r.fun, r2.fun)
-        out[k] = best
+            _, _, Vt = np.linalg.svd(vs.wn[k, i][None])
+            rows.append(k)
+            bases.append(Vt[1:].T)                                  # (3, 2) plane basis
+    if rows:
+        rows = np.array(rows)
+        B = np.array(bases)                                         # (P, 3, 2)
+        tik = ti[rows]
+        z = np.einsum("pij,pi->pj", B, tik)                         # start: t_i projected
+        f = lambda zz: velocity_metric(np.einsum("pij,p...j->p...i", B, zz),
+                                       tik[:, None] if zz.ndim == 3 else tik, peg, moments=S)
+        fz = f(z)
+        step = np.full(len(rows), 0.5)
+        ang = np.arange(8) * (np.pi / 4)
+        dirs = np.stack([np.cos(ang), np.sin(ang)], -1)             # (8, 2)
+        for _ in range(400):
+            if np.all(step < 1e-11):
+                break
+            cand = z[:, None] + step[:, None, None] * dirs[None]    # (P, 8, 2)
+            fc = f(cand)
+            j = np.argmin(fc, 1)
+            best = fc[np.arange(len(rows)), j]
+            better = best < fz
+            z = np.where(better[:, None], cand[np.arange(len(rows)), j], z)
+            fz = np.where(better, best, fz)
+            step = np.where(better, np.minimum(step * 2.0, 4.0), step * 0.5)
+        np.minimum.at(out, rows, fz)
     return float(out.max()), out
 
 
