@@ -36,6 +36,9 @@ STATUSES = ("optimal", "infeasible", "failed")
 OBJECTIVES = ("velocity", "friction")
 
 
+EXTREMAL_DIGITS = 13     # per-configuration numbers: q to ~1e-13, ample to recompute
+
+
 class RecordError(ValueError):
     """A run record that is unreadable or breaks the schema."""
 
@@ -121,17 +124,20 @@ def check_record(rec: dict) -> dict:
     return rec
 
 
-def _clean(x):
-    """JSON-ready: numpy to Python, non-finite floats to None."""
+def _clean(x, digits: int = 17):
+    """JSON-ready: numpy to Python, non-finite floats to None, floats to ``digits``
+    significant digits (17: exact)."""
     if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
+        return {k: _clean(v, digits) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
+        return [_clean(v, digits) for v in x]
     if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
+        return _clean(x.tolist(), digits)
     if isinstance(x, (np.floating, float)):
         v = float(x)
-        return v if math.isfinite(v) else None
+        if not math.isfinite(v):
+            return None
+        return v if digits >= 17 else float(f"{v:.{digits}g}")
     if isinstance(x, (np.integer,)):
         return int(x)
     if isinstance(x, np.bool_):
@@ -140,8 +146,29 @@ def _clean(x):
 
 
 def dumps(rec: dict) -> str:
-    """Canonical JSON text of a record (stable key order, one trailing newline)."""
-    return json.dumps(_clean(rec), indent=1, sort_keys=False, allow_nan=False) + "\n"
+    """Canonical JSON text of a record: one top-level field per line and one
+    configuration per line, configuration numbers to 13 significant digits (the rest exact), a trailing newline.
+
+    >>> print(dumps({"a": [1.0, 2.0], "extremals": [{"q": [0.1, 0.2]}]}))
+    {
+     "a": [1.0, 2.0],
+     "extremals": [
+      {"q": [0.1, 0.2]}
+     ]
+    }
+    <BLANKLINE>
+    """
+    rec = _clean(rec)
+    sep = (", ", ": ")
+    parts = []
+    for k, v in rec.items():
+        if k == "extremals" and isinstance(v, list):
+            inner = ",\n  ".join(json.dumps(_clean(e, EXTREMAL_DIGITS), separators=sep,
+                                             allow_nan=False) for e in v)
+            parts.append(f' "{k}": [\n  {inner}\n ]' if v else f' "{k}": []')
+        else:
+            parts.append(f" {json.dumps(k)}: {json.dumps(v, separators=sep, allow_nan=False)}")
+    return "{\n" + ",\n".join(parts) + "\n}\n"
 
 
 def write_record(rec: dict, path) -> Path:

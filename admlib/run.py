@@ -71,10 +71,17 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
         raise ValueError(f"objective must be 'velocity' or 'friction', got {objective!r}")
     t_start = time.perf_counter()
     t = time.perf_counter()
-    an = analyse(task, two_point=two_point)
-    grid = certification_grid(task, an.states)
+    # The no-two-point variant (thesis figs 3.14–3.15) drops the two-point constraints
+    # (and their certification); the velocity extremals, the objective, stay the same.
+    an = analyse(task, two_point=True)
+    vel = an.velocity
+    if two_point:
+        cons, grid_states = an.constraint, an.states
+    else:
+        cons = an.constraint.subset(np.nonzero(an.constraint.nc == 1)[0])
+        grid_states = [s for s in an.states if s.kind == "single"]
+    grid = certification_grid(task, grid_states)
     t_states = time.perf_counter() - t
-    cons, vel = an.constraint, an.velocity
     if objective == "velocity":
         sel = select_velocity(task, cons, vel, grid, seed=seed, settings=settings,
                               refine_rounds=refine_rounds, progress=progress)
@@ -138,6 +145,7 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
             "params": sel.params.tolist(),
         },
         "states": [s.id for s in an.states],
+        "constraint_states": [s.id for s in grid_states],
         "extremals": vel_entries + con_entries,
         "certification": {
             "configurations": int(len(grid)),

@@ -363,8 +363,9 @@ def pattern_search(problem: Problem, p0, *, seed: int = 0, objective: bool = Tru
     return p
 
 
-def multi_polish(problem: Problem, starts, *, objective: bool = True, seed: int = 0):
-    """Local descent from several distinct starts (the GA's best of each run): pattern
+def multi_polish(problem: Problem, starts, *, objective: bool = True, seed: int = 0,
+                 max_starts: int = 2):
+    """Local descent from the best few distinct starts (the GA's best of each run): pattern
     search, then an SLSQP attempt on the epigraph (kept only if it improves); the best
     by feasibility first, then the objective."""
     uniq = []
@@ -372,9 +373,14 @@ def multi_polish(problem: Problem, starts, *, objective: bool = True, seed: int 
         p = np.asarray(p, float)
         if not any(np.allclose(p, u, atol=1e-6) for u in uniq):
             uniq.append(p)
+    # coarse descent from every start, then full descent from the best few
+    coarse = [pattern_search(problem, p, seed=seed + j, objective=objective, min_step=1e-3)
+              for j, p in enumerate(uniq)]
+    keys = _keys(evaluate(np.array(coarse), problem, objective=objective))
     cands = []
-    for j, p in enumerate(uniq):
-        p = pattern_search(problem, p, seed=seed + j, objective=objective)
+    for j in np.argsort(keys, kind="stable")[:max_starts]:
+        p = pattern_search(problem, coarse[j], seed=seed + 100 + int(j), objective=objective,
+                           step=2e-3)
         cands.append(polish(problem, p, objective=objective))
     keys = _keys(evaluate(np.array(cands), problem, objective=objective))
     return cands[int(np.argmin(keys))]
@@ -383,7 +389,7 @@ def multi_polish(problem: Problem, starts, *, objective: bool = True, seed: int 
 # ----------------------------------------------------------------------------
 # Lower bound, μ_max
 # ----------------------------------------------------------------------------
-def lower_bound(task: Task, vs: ConfigSet) -> tuple[float, np.ndarray]:
+def lower_bound(task: Task, vs: ConfigSet, *, twists: bool = False):
     """LB = max_k LB_k (THEORY §10): no admittance has a worst Vm below it.
 
     LB_k = min of Vm(t, t_i,k) over the plane {t : w_n·t = 0} of each loaded contact
@@ -391,13 +397,15 @@ def lower_bound(task: Task, vs: ConfigSet) -> tuple[float, np.ndarray]:
     Every plane's convex 2-D problem is solved at once by a vectorised pattern search
     (compass and diagonal polls, step doubling on success, halving on failure)."""
     if vs is None or not len(vs):
-        return 0.0, np.zeros(0)
+        return (0.0, np.zeros(0), np.zeros((0, 3)), np.zeros(0, int)) if twists else (0.0, np.zeros(0))
     t0 = task.t0
     ti = ideal_twist(task, vs.q)
+    best_t = np.broadcast_to(t0, (len(vs), 3)).copy()
+    best_c = np.full(len(vs), -1)
     S = second_moments(task.peg)
     peg = task.peg
     out = np.asarray(velocity_metric(t0, ti, peg, moments=S), float).copy()
-    rows, bases = [], []
+    rows, bases, slots = [], [], []
     for k in range(len(vs)):
         loaded = [i for i in range(vs.nc[k]) if vs.wn[k, i] @ t0 < 0]
         if loaded:
@@ -405,6 +413,7 @@ def lower_bound(task: Task, vs: ConfigSet) -> tuple[float, np.ndarray]:
         for i in loaded:
             _, _, Vt = np.linalg.svd(vs.wn[k, i][None])
             rows.append(k)
+            slots.append(i)
             bases.append(Vt[1:].T)                                  # (3, 2) plane basis
     if rows:
         rows = np.array(rows)
@@ -428,8 +437,50 @@ def lower_bound(task: Task, vs: ConfigSet) -> tuple[float, np.ndarray]:
             z = np.where(better[:, None], cand[np.arange(len(rows)), j], z)
             fz = np.where(better, best, fz)
             step = np.where(better, np.minimum(step * 2.0, 4.0), step * 0.5)
-        np.minimum.at(out, rows, fz)
+        tz = np.einsum("pij,pj->pi", B, z)
+        for r, i, v, tt in zip(rows, slots, fz, tz):
+            if v < out[r]:
+                out[r], best_t[r], best_c[r] = v, tt, i
+    if twists:
+        return float(out.max()), out, best_t, best_c
     return float(out.max()), out
+
+
+def bound_seeds(task: Task, vs: ConfigSet, mu: float, n_top: int = 3, per: int = 3, seed: int = 0):
+    """Starting admittances that realise the best constrained motion t_ic of the
+    extremals with the largest LB_k (where the minimax optimum usually sits).
+
+    For the held contact's wrench w = w_n + μ·s·w_t and u = t_ic − t0 (so φ = 1),
+    A = u·uᵀ/(w·u) + Q with Q·w = 0 and Q positive on w⊥ gives A·w = u; a few random Q
+    per extremal.  Returned as Cholesky parameters (rows of (m, 5))."""
+    lb, lbk, tb, cb = lower_bound(task, vs, twists=True)
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in np.argsort(-lbk, kind="stable")[:n_top]:
+        i = cb[k]
+        if i < 0:
+            continue
+        wn, wt = vs.wn[k, i], vs.wt[k, i]
+        d = wt @ task.t0
+        s = -1.0 if d > 0 else 1.0
+        w = wn + mu * s * wt
+        u = tb[k] - task.t0
+        wu = float(w @ u)
+        if wu <= 1e-12:
+            continue
+        _, _, Vt = np.linalg.svd(w[None])
+        P = Vt[1:]                                              # basis of w⊥ (2, 3)
+        for _ in range(per):
+            M = rng.normal(size=(2, 2))
+            Q = P.T @ (M @ M.T + 0.05 * np.eye(2)) @ P
+            A = np.outer(u, u) / wu + Q
+            A = 0.5 * (A + A.T)
+            try:
+                out.append(params_from_admittance(A))
+            except Exception:
+                continue
+    out = [np.clip(p, BOUND_LO, BOUND_HI) for p in out if np.all(np.isfinite(p))]
+    return np.array(out) if out else None
 
 
 def mu_max_of(A, task: Task, cs: ConfigSet, *, hi: float = MU_CAP, tol: float = 1e-4) -> float:
@@ -516,7 +567,9 @@ def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, grid
     problem = Problem(task, constraint, velocity, task.mu)
     timings = {}
     t = time.perf_counter()
-    p_ga, ev_ga, gens, run_bests = genetic_search(problem, seed, settings, progress=progress)
+    seeds = bound_seeds(task, velocity, task.mu, seed=seed)
+    p_ga, ev_ga, gens, run_bests = genetic_search(problem, seed, settings, init=seeds,
+                                                  progress=progress)
     timings["ga"] = time.perf_counter() - t
     t = time.perf_counter()
     p = multi_polish(problem, [p_ga, *run_bests], seed=seed)
