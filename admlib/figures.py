@@ -585,7 +585,7 @@ def plot_dominating(runs: Runs, mus=MUS, draw_ar: float = 6.0):
     idx = {s: k for k, s in enumerate(order)}
     for j, mu in enumerate(mus):
         T = runs.table(mu)
-        y = np.array([idx[s] for s in T["dominating"]], float) + (j - 1) * 0.18
+        y = np.array([idx[s] for s in T["dominating"]], float) + (j - 1) * 0.12
         ax.plot(T["ar"], y, "o", color=MU_COLOR[mu], ms=3, label=f"μ = {mu:g}")
     ax.set_yticks(range(len(order)))
     ax.set_yticklabels(order, fontsize=8)
@@ -617,11 +617,13 @@ def _record_dominated_by(runs: Runs, sid: str, ar: float):
     return best if best is not None else runs.record(ar, MUS[0])
 
 
-def _draw_config(task, sid, q, ax, zoom=True):
+def _draw_config(task, sid, q, ax, zoom=True, normals=True, extra=None):
     from .drawing import draw_configuration
-    draw_configuration(task, sid, q, ax=ax)
+    draw_configuration(task, sid, q, ax=ax, normals=normals)
     if zoom:
         pts = peg_world(task, np.asarray(q, float))
+        if extra is not None:
+            pts = np.concatenate([pts, np.asarray(extra).reshape(-1, 2)])
         lo, hi = pts.min(0), pts.max(0)
         c = 0.5 * (lo + hi)
         h = max(hi[1] - lo[1], 2.0) / 2 + 0.8
@@ -653,10 +655,10 @@ def _velocity_panel(ax, rec, label):
     sid = rec["result"]["dominating"]["state"]
     q = np.array(rec["result"]["dominating"]["q"], float)
     task, t, ti = motion_at(rec, sid, q)
-    _draw_config(task, sid, q, ax)
     pts = peg_world(task, q)
-    for vv, col, lab in ((vertex_velocities(task, q, t), "tab:red", "actual t"),
-                         (vertex_velocities(task, q, ti), "tab:green", "ideal t_i")):
+    vt, vi = vertex_velocities(task, q, t), vertex_velocities(task, q, ti)
+    _draw_config(task, sid, q, ax, normals=False, extra=np.concatenate([pts + vt, pts + vi]))
+    for vv, col, lab in ((vt, "tab:purple", "actual t"), (vi, "tab:green", "ideal t_i")):
         ax.quiver(pts[:, 0], pts[:, 1], vv[:, 0], vv[:, 1], color=col, angles="xy",
                   scale_units="xy", scale=1.0, width=0.006, label=lab)
     ax.set_title(f"{label} AR {task.aspect_ratio:g}, μ {task.mu:g}: {sid}\n"
@@ -927,7 +929,8 @@ def plot_variables(shape="rect", ar=3.0, sid="E3-V3", delta=1.2, theta_deg=-4.0)
     fig, ax = _fig(5, 5.2)
     _draw_config(t, sid, q, ax)
     ax.annotate("", p, a1, arrowprops=dict(arrowstyle="<->", color="darkorange", lw=1.5))
-    ax.text(*(0.5 * (a1 + p) + [-0.35, 0.25]), "δ", color="darkorange", fontsize=12)
+    ax.text(*(0.5 * (a1 + p) + 0.3 * np.array([u[1], -u[0]])), "δ", color="darkorange", fontsize=12,
+            ha="center", va="center")
     top = peg_world(t, q)[[0, 1]].mean(0)
     axis = rot2(q[2]) @ np.array([0.0, -1.0])
     ax.plot([top[0], top[0]], [top[1], top[1] - 2.2], ":", color="k", lw=0.8)
@@ -985,7 +988,7 @@ def plot_constraint_extremals(shape="rect", ar=6.0, sid="V4-E2"):
     from .contact import analyse, is_feasible
     t = make_task(shape, ar)
     s = analyse(t).state(sid)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 4.6))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10.5, 4.6))
     D, TH = np.meshgrid(np.linspace(*s.delta[0], 121), np.linspace(*s.theta, 81))
     q = single_config(t, sid, D, TH)
     ok = is_feasible(t, q.reshape(-1, 3)).reshape(D.shape)
@@ -1005,6 +1008,9 @@ def plot_constraint_extremals(shape="rect", ar=6.0, sid="V4-E2"):
     _legend(a1, loc="lower right")
     plot_box_extremals(t, sid, ax=a2, title=f"{sid}: whole-box corners")
     a2.set_xlim(-3.5, 2.5)
+    a2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    a1.set_xlim(s.delta[0][0] - 0.2, s.delta[0][1] + 0.2)
+    a1.set_ylim(math.degrees(s.theta[0]) - 0.3, math.degrees(s.theta[1]) + 0.3)
     fig.tight_layout()
     return fig
 
@@ -1033,19 +1039,19 @@ def plot_assembled_extremal(rec: dict, sid="E4-V3"):
     s = analyse(task).state(sid)
     d, lo, hi = s.ends[1]
     q = single_config(task, sid, d, lo if abs(lo) > abs(hi) else hi)
-    q = q + [0, 0.05, 0]                    # just above the assembled region
-    q = single_config(task, sid, d - 0.05 / np.cos(q[2]), q[2])
+    q = single_config(task, sid, d - 0.03 / np.cos(q[2]), q[2])   # just above the assembled region
     _, t, ti = motion_at(rec, sid, q)
-    fig, ax = _fig(5, 5.2)
-    _draw_config(task, sid, q, ax)
+    fig, ax = _fig(5.6, 5.2)
+    _draw_config(task, sid, q, ax, zoom=False)
     G = rot2(q[2]) @ polygon_centroid(task.peg) + q[:2]
     g = polygon_centroid(task.peg)
-    for tw, col, lab in ((task.t0, "0.3", "v0 (nominal)"), (t, "tab:red", "v (resolved)"),
-                         (ti, "tab:green", "v_i (ideal)")):
+    for tw, col, lab, wd in ((task.t0, "0.6", "v0 (nominal)", 0.02), (t, "tab:purple", "v (resolved; = v0 here)", 0.008),
+                             (ti, "tab:green", "v_i (ideal)", 0.008)):
         v = rot2(q[2]) @ (tw[:2] + tw[2] * np.array([-g[1], g[0]]))
-        ax.quiver(*G, *v, color=col, angles="xy", scale_units="xy", scale=1.0, width=0.008, label=lab)
-    ax.set_xlim(G[0] - 1.8, G[0] + 1.8)
-    ax.set_ylim(G[1] - 1.8, G[1] + 1.8)
+        ax.quiver(*G, *v, color=col, angles="xy", scale_units="xy", scale=0.5, width=wd,
+                  label=lab + " ×2")
+    ax.set_xlim(-2.5, 2.5)
+    ax.set_ylim(-task.length - 0.5, 1.5)
     ax.set_title(f"{sid} near the hole bottom (y = {q[1]:.3f} W, θ = {math.degrees(q[2]):+.2f}°):\n"
                  "such extremals are dropped (counted as assembled)", fontsize=9)
     _legend(ax, loc="upper left")
@@ -1058,7 +1064,7 @@ def plot_velocity_extremals(shape="rect", ar=6.0, sid="E4-V3"):
     from .contact import analyse
     t = make_task(shape, ar)
     s = analyse(t).state(sid)
-    fig, ax = _fig(5, 6.0)
+    fig, ax = _fig(7.6, 6.0)
     ax.add_patch(_Poly(t.fixed, closed=True, facecolor="0.85", edgecolor="0.2"))
     k = 0
     for d, lo, hi in s.ends:
@@ -1077,7 +1083,8 @@ def plot_velocity_extremals(shape="rect", ar=6.0, sid="E4-V3"):
     ax.set_xlabel("x / W")
     ax.set_ylabel("y / W")
     ax.set_title(f"{sid}, rectangular AR {ar:g}: velocity extremals", fontsize=9)
-    _legend(ax, loc="upper left")
+    _legend(ax, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.tight_layout()
     return fig
 
 
@@ -1123,8 +1130,15 @@ def plot_instant_centres(rec: dict):
     from .select import lower_bound
     from .metric import second_moments
     task = Task.from_json(rec["task"])
-    sid = rec["result"]["dominating"]["state"]
-    q = np.array(rec["result"]["dominating"]["q"], float)
+    vel = [e for e in rec["extremals"] if e["use"] == "velocity" and " " not in e["state"]
+           and e.get("vm_lower_bound") is not None]
+    loaded = []
+    for e in vel:
+        cs = ConfigSet.from_ids(task, [e["state"]], np.array(e["q"])[None], "velocity")
+        if cs.wn[0, 0] @ task.t0 < 0:
+            loaded.append(e)
+    e = max(loaded or vel, key=lambda e: e["vm"] - e["vm_lower_bound"])
+    sid, q = e["state"], np.array(e["q"], float)
     _, t, ti = motion_at(rec, sid, q)
     cs = ConfigSet.from_ids(task, [sid], q[None], "velocity")
     lb, _, tic, _ = lower_bound(task, cs, twists=True)
@@ -1134,20 +1148,26 @@ def plot_instant_centres(rec: dict):
     P = task.peg
     a1.add_patch(_Poly(P, closed=True, facecolor="tab:blue", alpha=0.25, edgecolor="navy"))
     r, n, _ = contact_geometry(task, parse_state(task, sid)[0], q)
-    a1.plot(*r, "o", color="crimson", ms=4)
+    a1.plot(*r, "o", color="crimson", ms=4, label="contact point")
     a1.plot([r[0] - 20 * n[0], r[0] + 20 * n[0]], [r[1] - 20 * n[1], r[1] + 20 * n[1]], "-",
             color="crimson", lw=0.8, label="contact normal")
+    ics = []
     for tw, m, lab in ((ti, "*", "t_i (ideal)"), (tic, "s", "t_ic (best constrained)"),
                        (t, "o", "t (selected A)")):
         c = _ic(tw)
-        if c is not None:
-            a1.plot(*c, m, ms=8, label=f"IC of {lab}")
+        if c is not None and np.all(np.abs(c) < 60):
+            a1.plot(*c, m, ms=8, label=f"IC of {lab}: ({c[0]:.1f}, {c[1]:.1f})")
+            ics.append(c)
+        else:
+            a1.plot([], [], m, ms=8, label=f"IC of {lab}: far away (near-translation)")
+    pts = np.concatenate([P, np.array(ics).reshape(-1, 2)])
     a1.set_aspect("equal")
-    a1.set_xlim(-6, 6)
-    a1.set_ylim(-task.length - 3, 4)
+    a1.set_xlim(pts[:, 0].min() - 1.5, pts[:, 0].max() + 1.5)
+    a1.set_ylim(pts[:, 1].min() - 1.5, pts[:, 1].max() + 1.5)
     a1.set_xlabel("body x / W")
     a1.set_ylabel("body y / W")
-    a1.set_title(f"(a) {sid}, rectangular AR {task.aspect_ratio:g}: instant centres", fontsize=9)
+    a1.set_title(f"(a) {sid} at θ = {math.degrees(q[2]):+.1f}°, rectangular AR {task.aspect_ratio:g}: "
+                 "instant centres (body frame)", fontsize=9)
     _legend(a1, loc="lower left")
     # (b) Vm over the plane {w_n·t = 0} of contact-keeping twists
     wn = cs.wn[0, 0]
