@@ -14,4 +14,13 @@ modules follow the thesis's concepts:
 - :mod:`admlib.select` — the optimisers and the lower bound (§10)
 - :mod:`admlib.records`, :mod:`admlib.run` — the run record and one optimisation
 """
+import os as _os
+
+# Records must not depend on how many BLAS threads a machine uses (multi-threaded
+# kernels sum in a different order); admlib's arrays are small, so one thread costs
+# nothing.  This takes effect when admlib is imported before numpy (the CLI, sweep
+# workers); sweep workers and Dask workers are started single-threaded as well.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_var, "1")
+
 __version__ = "0.1.0"

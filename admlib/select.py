@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import random
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -185,8 +186,30 @@ def _keys(ev: Evaluation) -> np.ndarray:
 # ----------------------------------------------------------------------------
 # The genetic algorithm (DEAP)
 # ----------------------------------------------------------------------------
+class _ThreadRandom:
+    """Stands in for the ``random`` module inside DEAP's operators: draws come from the
+    calling thread's own ``random.Random`` while a search runs there, else from the
+    global module.  A Dask worker's own threads also draw from the global ``random``;
+    without this, their draws would interleave with the GA's and break determinism."""
+
+    _local = threading.local()
+
+    def __getattr__(self, name):
+        return getattr(getattr(self._local, "rng", None) or random, name)
+
+    def use(self, rng):
+        self._local.rng = rng
+
+
+_DEAP_RANDOM = _ThreadRandom()
+
+
 def _toolbox():
     from deap import base, creator, tools
+    import deap.tools.crossover
+    import deap.tools.selection
+    deap.tools.crossover.random = _DEAP_RANDOM
+    deap.tools.selection.random = _DEAP_RANDOM
     if not hasattr(creator, "AdmFitness"):
         creator.create("AdmFitness", base.Fitness, weights=(1.0,))   # rank-scaled, higher is better
         creator.create("AdmIndividual", list, fitness=creator.AdmFitness)
@@ -202,11 +225,14 @@ def genetic_search(problem: Problem, seed: int, settings: GASettings = GASetting
     """The thesis's GA: ``settings.runs`` sequential runs, each seeded with the previous
     best.  Returns (best params, best Evaluation, generations run).
 
-    Deterministic for a given seed: the global ``random`` and ``numpy.random`` that DEAP
-    draws from are seeded here, in the process that runs the search."""
+    Deterministic for a given seed: DEAP's operators draw from a ``random.Random(seed)``
+    of this thread (see :class:`_ThreadRandom`), and the global ``random`` and
+    ``numpy.random`` are seeded too, in the process that runs the search."""
     tb, creator, tools = _toolbox()
     random.seed(seed)
     np.random.seed(seed % (2 ** 32))
+    pyrng = random.Random(seed)
+    _DEAP_RANDOM.use(pyrng)
     rng = np.random.default_rng(seed)
     span = PARAM_HI - PARAM_LO
     best_p, best_key, best_ev = None, math.inf, None
@@ -242,7 +268,7 @@ def genetic_search(problem: Problem, seed: int, settings: GASettings = GASetting
                 children.append(np.array(a))
             for k in range(n_mut):
                 x = np.array(parents[2 * n_x + k][:])
-                x = x + np.array([random.gauss(0.0, 1.0) for _ in range(5)]) * sigma
+                x = x + np.array([pyrng.gauss(0.0, 1.0) for _ in range(5)]) * sigma
                 children.append(x)
             pop = np.clip(np.array(children), BOUND_LO, BOUND_HI)
             ev = evaluate(pop, problem, objective=objective)
@@ -266,6 +292,7 @@ def genetic_search(problem: Problem, seed: int, settings: GASettings = GASetting
             best_key, best_p = keys[i], pop[i].copy()
         if stop_when_feasible and best_key < 1e6:
             break
+    _DEAP_RANDOM.use(None)
     best_ev = evaluate(best_p[None], problem, objective=objective)
     return best_p, best_ev, gens_total, np.array(run_bests)
 

@@ -190,6 +190,10 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
     data_dir = Path(data_dir)
     specs = list(dict.fromkeys(specs))
     todo, counts = [], {"done": 0, "cached": 0, "failed": 0, "total": len(specs)}
+    # temporary files of writes that an interrupted sweep never renamed
+    if (data_dir / "runs").exists():
+        for tmp in (data_dir / "runs").rglob(".tmp-*.json"):
+            tmp.unlink()
     for s in specs:
         if _cached(record_path(s, data_dir), log):
             counts["cached"] += 1
@@ -212,6 +216,8 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
     own = executor is None and todo
     if own:
         import multiprocessing as mp
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ[var] = "1"          # workers inherit it: thread-count-free results
         executor = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
                                        mp_context=mp.get_context("spawn"))
     try:
