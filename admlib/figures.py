@@ -249,6 +249,44 @@ class _Inline:
         return f
 
 
+class NoData(KeyError):
+    """No cached run for what a figure needs."""
+
+
+_TOLERANT = [False]      # set by load_runs(allow_missing=True): draw placeholders for no data
+
+
+def _tolerant(fn):
+    """In allow-missing mode, a figure whose runs are not cached yet becomes a labelled
+    placeholder (and a helper returns None) instead of failing the notebook."""
+    import functools
+
+    def fallback():
+        if fn.__name__.startswith("plot_"):
+            return _placeholder(fn.__name__)
+        return "*(no cached runs yet)*" if fn.__name__.endswith(("_markdown", "_summary")) else None
+
+    @functools.wraps(fn)
+    def wrap(*a, **kw):
+        if _TOLERANT[0] and any(x is None for x in a):
+            return fallback()
+        try:
+            return fn(*a, **kw)
+        except (NoData, ValueError, IndexError, TypeError):
+            if not _TOLERANT[0]:
+                raise
+            plt.close("all")
+            return fallback()
+    return wrap
+
+
+def _placeholder(name, exc=None):
+    fig, ax = plt.subplots(figsize=(6.4, 2.0))
+    ax.text(0.5, 0.5, f"{name}: no cached runs yet (allow-missing mode)", ha="center", va="center")
+    ax.axis("off")
+    return fig
+
+
 class Runs:
     """The cached runs of one shape: records by (objective, two_point, μ, AR).
 
@@ -274,7 +312,7 @@ class Runs:
         """The record at the available AR nearest ``ar``."""
         a = self.ars(objective, two_point, mu)
         if not len(a):
-            raise KeyError(f"no {objective} runs at μ {mu} for {self.shape}")
+            raise NoData(f"no {objective} runs at μ {mu} for {self.shape}")
         best = float(a[np.argmin(np.abs(a - ar))])
         return self._rec[(objective, two_point, round(mu, 6), best)]
 
@@ -331,6 +369,7 @@ def load_runs(shape: str, data_dir=None, *, smoke: bool = False, recompute: bool
         specs = [s for s in specs if select(s)]
     data_dir = Path(data_dir) if data_dir else (SMOKE_CACHE if smoke else DATA_DIR)
     pairs, missing = _read_cached(specs, data_dir)
+    _TOLERANT[0] = bool(allow_missing)
     if missing and (smoke or recompute):
         ex = _Inline() if workers == 0 else None
         run_sweep(missing, data_dir, executor=ex, workers=workers, progress=False,
@@ -353,7 +392,12 @@ def load_run(shape: str, ar: float = CH6_AR, mu: float = CH6_MU, objective: str 
     a = min(pool, key=lambda x: abs(x - ar))
     runs = load_runs(shape, data_dir, select=lambda s: (abs(s.ar - a) < 1e-9 and abs(s.mu - mu) < 1e-9
                                                         and s.objective == objective and s.two_point), **kw)
-    return runs.record(a, mu, objective)
+    try:
+        return runs.record(a, mu, objective)
+    except NoData:
+        if kw.get("allow_missing"):
+            return None
+        raise
 
 
 def _read_cached(specs, data_dir):
@@ -417,6 +461,7 @@ _COMP = (("a12", "a12", "tab:purple"), ("a13", "a13 [1/W]", "tab:red"),
          ("a23", "a23 [1/W]", "tab:brown"), ("a33", "a33 [1/W²]", "tab:cyan"))
 
 
+@_tolerant
 def plot_admittance(runs: Runs, mu: float = 0.3, objective: str = "velocity", ax=None,
                     title: str | None = None):
     """a12, a13, a23, a33 against AR (figs 3.4–3.6, 3.16; a11 = 1)."""
@@ -426,14 +471,16 @@ def plot_admittance(runs: Runs, mu: float = 0.3, objective: str = "velocity", ax
         ax.plot(T["ar"], T[k], ".-", color=col, ms=3, lw=0.8, label=lab)
         _mark_infeasible(ax, T["ar"], T[k], T["status"], label=(k == "a12"))
     ax.axhline(0, color="0.5", lw=0.6)
+    ax.set_yscale("symlog", linthresh=0.1, linscale=0.5)
     _ar_axis(ax)
-    ax.set_ylabel("admittance component (a11 = 1)")
+    ax.set_ylabel("admittance component (a11 = 1; symlog)")
     what = "velocity metric" if objective == "velocity" else "maximised friction"
     ax.set_title(title or f"{_peg_name(runs.shape)}: {what}, μ = {mu:g}")
     _legend(ax, ncol=2)
     return fig
 
 
+@_tolerant
 def plot_component(runs: Runs, name: str, mu: float = 0.3, ax=None):
     """One column of the table against AR (figs A.1–A.3 a22, A.7–A.9 ycc, …)."""
     fig, ax = _fig() if ax is None else (ax.figure, ax)
@@ -444,12 +491,15 @@ def plot_component(runs: Runs, name: str, mu: float = 0.3, ax=None):
     if name == "ycc":
         ax.plot(T["ar"], -T["ar"], "--", color="0.4", lw=0.8, label="peg tip (y = −L)")
     _ar_axis(ax)
-    ax.set_ylabel({"a22": "a22 (a11 = 1)", "ycc": "ycc / W (from the peg top)"}.get(name, name))
+    if name == "a22":
+        ax.set_yscale("log")
+    ax.set_ylabel({"a22": "a22 (a11 = 1; log scale)", "ycc": "ycc / W (from the peg top)"}.get(name, name))
     ax.set_title(f"{_peg_name(runs.shape)}: {name}, μ = {mu:g}")
     _legend(ax)
     return fig
 
 
+@_tolerant
 def plot_a22_vm(runs: Runs, mu: float = 0.3):
     """a22 against the worst Vm, coloured by AR (figs 3.7, 4.7, 5.7)."""
     fig, ax = _fig(6.4, 4.2)
@@ -463,6 +513,7 @@ def plot_a22_vm(runs: Runs, mu: float = 0.3):
     return fig
 
 
+@_tolerant
 def plot_a12_a23(runs: Runs, mu: float = 0.3):
     """a12 and a23 against AR (figs 3.8, 4.8, 5.8)."""
     fig, ax = _fig()
@@ -478,6 +529,7 @@ def plot_a12_a23(runs: Runs, mu: float = 0.3):
     return fig
 
 
+@_tolerant
 def plot_ycc(runs: Runs, mus=MUS):
     """ycc against AR for several μ, with the peg tip for reference (figs 3.9, 4.9, 5.9)."""
     fig, ax = _fig()
@@ -494,6 +546,7 @@ def plot_ycc(runs: Runs, mus=MUS):
     return fig
 
 
+@_tolerant
 def plot_vm(runs: Runs, mus=MUS, *, lower_bound: bool = True, ax=None, title=None):
     """The worst Vm against AR for each μ, with the lower bound LB (figs 3.11, A.4–A.6)."""
     fig, ax = _fig() if ax is None else (ax.figure, ax)
@@ -512,6 +565,7 @@ def plot_vm(runs: Runs, mus=MUS, *, lower_bound: bool = True, ax=None, title=Non
     return fig
 
 
+@_tolerant
 def plot_no2p(runs: Runs, mu: float):
     """Vm with and without the two-point constraints (figs 3.14–3.15, 4.13–4.14, 5.13–5.14)."""
     fig, ax = _fig()
@@ -553,6 +607,7 @@ def cross_evaluation(runs: Runs, mu_e: float = 0.3) -> dict:
     return out
 
 
+@_tolerant
 def plot_cross(runs: Runs, mu_e: float = 0.3, data: dict | None = None):
     """Admittances designed at μ_d, evaluated at μ_e ≤ μ_d, and the friction-based one
     (figs 3.17, 4.16, 5.16)."""
@@ -572,6 +627,7 @@ def plot_cross(runs: Runs, mu_e: float = 0.3, data: dict | None = None):
     return fig
 
 
+@_tolerant
 def plot_dominating(runs: Runs, mus=MUS, draw_ar: float = 6.0):
     """Which state dominates (attains the worst Vm) at each AR and μ, and drawings of the
     two most frequent dominating configurations (figs 3.10, 4.10, 5.10)."""
@@ -666,6 +722,7 @@ def _velocity_panel(ax, rec, label):
     _legend(ax, loc="lower left")
 
 
+@_tolerant
 def plot_velocities(runs: Runs, ars=(2.0, 10.0), mus=(0.3, 0.7)):
     """Vertex velocities of the actual and ideal motions at the dominating configuration,
     short and long pegs at low and high friction (figs 3.12, 4.12, 5.12)."""
@@ -689,6 +746,7 @@ def vertex_discrepancy(rec: dict) -> np.ndarray:
     return np.hypot(*(vertex_velocities(task, q, t) - vertex_velocities(task, q, ti)).T)
 
 
+@_tolerant
 def plot_velocity_detail(runs: Runs, ars=(2.0, 10.0), mu: float = 0.3):
     """Per-vertex velocity discrepancy at the dominating configuration of a short and a long
     peg, with their means (fig 3.13: the thesis quotes 0.643 and 0.550)."""
@@ -712,6 +770,7 @@ def plot_velocity_detail(runs: Runs, ars=(2.0, 10.0), mu: float = 0.3):
     return fig
 
 
+@_tolerant
 def plot_friction_admittance(runs: Runs):
     """Friction-optimised admittance components and μ_max against AR (figs D.2–D.4)."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True,
@@ -731,6 +790,7 @@ def plot_friction_admittance(runs: Runs):
     return fig
 
 
+@_tolerant
 def plot_cc_on_pegs(runs: Runs, mu: float = 0.3, ars=(1, 2, 4, 6, 8, 10, 14, 20)):
     """The compliance centre drawn on the pegs (figs A.10–A.12, B.10–B.12, C.10–C.12)."""
     avail = runs.ars("velocity", True, mu)
@@ -862,6 +922,7 @@ def plot_contact_state(shape="rect", ar=3.0, sid="E3-V3", delta=1.0, theta_deg=-
     return fig
 
 
+@_tolerant
 def plot_compliance_center(rec: dict):
     """The compliance centre: a force through it translates the peg; the same force
     elsewhere turns it too (fig 1.3).  Uses the admittance of a run record."""
@@ -1031,6 +1092,7 @@ def plot_impossible_extremal(shape="rect", ar=6.0, sid="V4-E2"):
     return fig
 
 
+@_tolerant
 def plot_assembled_extremal(rec: dict, sid="E4-V3"):
     """An extremal at the assembled region: the peg at the hole bottom, misaligned by the
     clearance; the ideal motion is nearly sideways (fig 2.4)."""
@@ -1124,6 +1186,7 @@ def _ic(t):
     return None if abs(t[2]) < 1e-12 else np.array([-t[1], t[0]]) / t[2]
 
 
+@_tolerant
 def plot_instant_centres(rec: dict):
     """Instant centres of t_i (ideal), t_ic (best constrained, the lower bound's motion) and
     t (the run's), and Vm over the plane of contact-keeping motions (fig 2.7)."""
@@ -1221,6 +1284,7 @@ def plot_flowchart():
 # ----------------------------------------------------------------------------
 # Chapter 6: Vm over a state's (δ, θ) box
 # ----------------------------------------------------------------------------
+@_tolerant
 def surface(rec: dict, sid: str, n_delta: int = 41, n_theta: int = 41) -> dict:
     """Vm of a record's admittance over the (δ, θ) box of single-point state ``sid``
     (at μ' = the design μ), with the feasibility of each grid point (thesis ch. 6).
@@ -1249,6 +1313,7 @@ def surface(rec: dict, sid: str, n_delta: int = 41, n_theta: int = 41) -> dict:
             "rec_vm_worst": rec["result"]["vm_worst"], "dominating": rec["result"]["dominating"]}
 
 
+@_tolerant
 def dominating_single_state(rec: dict) -> str:
     """The record's dominating state if single-point, else the single-point state with the
     worst velocity extremal."""
@@ -1259,6 +1324,7 @@ def dominating_single_state(rec: dict) -> str:
     return max(vel, key=lambda e: e["vm"])["state"]
 
 
+@_tolerant
 def in_hole_state(rec: dict, shape: str) -> str:
     """The thesis's in-hole state for the shape (figs 6.3, 6.7, 6.11) if the task has it."""
     states = rec.get("states", [])
@@ -1268,6 +1334,7 @@ def in_hole_state(rec: dict, shape: str) -> str:
     return cands[-1]
 
 
+@_tolerant
 def plot_surface(sd: dict):
     """Vm over (δ, θ): a 3-D surface and a map with penetrating configurations marked and the
     velocity extremals and the state's worst value shown (figs 6.1, 6.4, 6.5, 6.8, 6.10, 6.12)."""
@@ -1312,6 +1379,7 @@ def plot_surface(sd: dict):
     return fig
 
 
+@_tolerant
 def plot_state(rec: dict, sid: str):
     """A configuration in the middle of a state's feasible set (figs 6.3, 6.7, 6.11)."""
     from .contact import analyse
@@ -1327,6 +1395,7 @@ def plot_state(rec: dict, sid: str):
     return fig
 
 
+@_tolerant
 def plot_corners(rec: dict, sid: str):
     """The configurations at the corners of a state's (δ, θ) box (figs 6.2, 6.6, 6.9)."""
     task = Task.from_json(rec["task"])
@@ -1334,12 +1403,13 @@ def plot_corners(rec: dict, sid: str):
                                                f"corners of the {sid} box")
 
 
+@_tolerant
 def surface_summary(sds) -> str:
     """A markdown table: per surface, grid max Vm over feasible points vs the state's worst
     extremal and the run's worst Vm (the thesis's ch. 6 claim)."""
     lines = ["| shape | state | grid max Vm (feasible) | worst extremal of state | run's worst Vm | "
              "feasible points | max ≤ run's worst? |", "| --- | --- | --- | --- | --- | --- | --- |"]
-    for sd in sds:
+    for sd in (x for x in sds if x is not None):
         vmf = np.where(sd["feasible"], sd["vm"], np.nan)
         mx = float(np.nanmax(vmf)) if np.isfinite(vmf).any() else float("nan")
         lines.append(f"| {sd['task'].shape} | {sd['state']} | {mx:.3f} | {sd['state_vm_worst']:.3f} | "
@@ -1441,6 +1511,7 @@ def comparison(runs: Runs) -> dict:
     return out
 
 
+@_tolerant
 def comparison_markdown(runs: Runs) -> str:
     """The side-by-side table: the thesis's findings (THEORY §12, quoted) and this data set's."""
     s = runs.shape
@@ -1494,6 +1565,7 @@ def states_markdown() -> str:
     return "\n".join(lines)
 
 
+@_tolerant
 def gap_markdown(data_dir=None, **opts) -> str:
     """Per shape and μ: runs, optimality gap Vm − LB, status, certification (chapter 2)."""
     lines = ["| shape | objective, μ | runs | gap < 1e-6 | median gap | largest gap | optimal | "
@@ -1512,6 +1584,7 @@ def gap_markdown(data_dir=None, **opts) -> str:
     return "\n".join(lines)
 
 
+@_tolerant
 def appendix_markdown(runs_by_shape: dict) -> str:
     """Long-peg medians of a22, worst Vm, LB and ycc per shape and μ (appendices A–C)."""
     lines = ["| shape | μ | a22 | worst Vm | LB | ycc / W | thesis's caption (Vm) |",
