@@ -1455,12 +1455,31 @@ def _fmt_range(x):
 
 
 def _jump(T):
-    """The largest jump of the worst Vm between consecutive ARs."""
+    """Where the worst Vm peaks, and its largest jump between consecutive ARs above AR 1."""
     if len(T["ar"]) < 2:
         return "—"
-    d = np.abs(np.diff(T["vm"]))
-    k = int(np.argmax(d))
-    return f"ΔVm = {d[k]:.3f} between AR {T['ar'][k]:g} and {T['ar'][k + 1]:g}"
+    k0 = int(np.argmax(T["vm"]))
+    sel = np.nonzero(T["ar"][:-1] >= 1.0)[0]
+    out = f"peak Vm {T['vm'][k0]:.3f} at AR {T['ar'][k0]:g}"
+    if len(sel):
+        d = np.abs(np.diff(T["vm"]))
+        k = sel[int(np.argmax(d[sel]))]
+        out += f"; largest step above AR 1: ΔVm = {d[k]:.3f} between AR {T['ar'][k]:g} and {T['ar'][k + 1]:g}"
+    return out
+
+
+def _binds(runs: Runs, mu: float):
+    """The first AR where the two-point constraints raise the worst Vm (default run above
+    the no-two-point run by more than 1e-3)."""
+    A, B = runs.table(mu), runs.table(mu, two_point=False)
+    common = np.intersect1d(A["ar"], B["ar"])
+    if not len(common):
+        return "—"
+    va = A["vm"][np.isin(A["ar"], common)]
+    vb = B["vm"][np.isin(B["ar"], common)]
+    up = np.nonzero(va > vb + 1e-3)[0]
+    return (f"from AR {common[up[0]]:g} ({len(up)}/{len(common)} AR)" if len(up)
+            else f"never ({len(common)} AR)")
 
 
 def comparison(runs: Runs) -> dict:
@@ -1484,6 +1503,7 @@ def comparison(runs: Runs) -> dict:
     tp = T["ar"][T["two_point_states"]]
     out["two-point from"] = f"AR {tp.min():g}" if len(tp) else "none in range"
     out["jump"] = _jump(T)
+    out["binds"] = _binds(runs, NO2P_MU[s][-1])
     for k in ("a33", "a13", "a12", "a23", "ycc"):
         out[k] = _fmt_range(T[k][L])
     allrows = [runs.table(mu) for mu in MUS]
@@ -1522,7 +1542,8 @@ def comparison_markdown(runs: Runs) -> str:
     rows += [(f"lower bound LB, long pegs", "— (not computed)", c["lb plateau 0.3"]),
              ("dominating states (AR ≥ 2, all μ)", th["dominating"], c["dominating"]),
              ("discontinuity", th["discontinuity"],
-              f"two-point states from {c['two-point from']}; largest jump (μ 0.3): {c['jump']}"),
+              f"two-point states from {c['two-point from']}; μ 0.3: {c['jump']}; two-point constraints "
+              f"raise Vm at μ {NO2P_MU[s][-1]} {c['binds']}"),
              ("a33, long pegs (μ 0.3)", th["a33"], c["a33"]),
              ("a13, long pegs (μ 0.3)", th["a13"], c["a13"]),
              ("a12, a23, long pegs (μ 0.3)", th["a12_a23"], f"a12 {c['a12']}; a23 {c['a23']}"),
@@ -1560,8 +1581,9 @@ def states_markdown() -> str:
         if any(" " in i for i in analyse(make_task("rect", float(ar))).ids):
             first = float(ar)
             break
-    lines.append(f"| rect, two-point states from | AR 1.2 | AR {first:.2f} (first of 1.00, 1.05, …; "
-                 "L·sin 5° + cos 5° = 1.1 at AR 1.15) |")
+    lines.append(f"| rect, two-point states from | AR 1.2 (where L·sin 5° + cos 5° reaches the "
+                 f"hole width 1.1) | AR {first:.2f} (first of 1.00, 1.05, …: a two-point state needs a "
+                 "feasible configuration with both δ strictly inside their edges) |")
     return "\n".join(lines)
 
 
