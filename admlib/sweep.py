@@ -213,6 +213,18 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
                             remaining=len(specs) - counts["done"] - counts["cached"] - counts["failed"])
 
     post()
+    t_start = time.perf_counter()
+    every = max(1, len(todo) // 20)
+
+    def note():
+        """Without a terminal, a status line every 5 % of the runs (with an ETA)."""
+        n = counts["done"] + counts["failed"]
+        if bar is None and todo and (n % every == 0 or n == len(todo)):
+            el = time.perf_counter() - t_start
+            eta = el / n * (len(todo) - n) if n else float("nan")
+            log(f"sweep: {n}/{len(todo)} to run ({counts['done']} done, {counts['cached']} "
+                f"cached, {counts['failed']} failed), {el / 60:.1f} min, ETA {eta / 60:.1f} min")
+
     own = executor is None and todo
     if own:
         import multiprocessing as mp
@@ -242,6 +254,7 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
                 if bar is not None:
                     bar.update(1)
                 post()
+                note()
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
