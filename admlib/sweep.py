@@ -355,6 +355,11 @@ def cmd_sweep(a) -> int:
     variants = [v.strip() for v in a.variant.split(",")]
     specs = grid_specs(shapes, parse_range(a.ar), parse_range(a.mu), objectives, variants,
                        a.seed, a.generations)
+    return _sweep_cli(a, specs)
+
+
+def _sweep_cli(a, specs) -> int:
+    """Run specs on the executor the arguments ask for; exit 1 if any run failed."""
     ex, client = _executor_for(a)
     try:
         c = run_sweep(specs, a.data_dir, executor=ex, workers=a.workers)
@@ -367,15 +372,7 @@ def cmd_sweep(a) -> int:
 
 
 def cmd_runs(a) -> int:
-    ex, client = _executor_for(a)
-    try:
-        c = run_sweep(thesis_specs(a.seed), a.data_dir, executor=ex, workers=a.workers)
-    finally:
-        if client is not None:
-            client.close()
-    print(f"{c['total']} runs: {c['done']} done, {c['cached']} cached, {c['failed']} failed",
-          file=sys.stderr)
-    return 0 if c["failed"] == 0 else 1
+    return _sweep_cli(a, thesis_specs(a.seed))
 
 
 def add_commands(sub):
