@@ -848,13 +848,28 @@ def plot_dims(shape: str, ar: float = 3.0):
 
 
 def plot_features(shape: str, ar: float = 3.0):
-    """Vertex and edge numbering of both parts (figs 3.2, 4.2, 5.2)."""
-    from .drawing import draw_task
+    """Vertex and edge numbering of the fixed part and of the peg, side by side so the labels
+    do not collide (figs 3.2, 4.2, 5.2)."""
+    from .drawing import FIXED_STYLE, PEG_STYLE, _label_polygon
     t = make_task(shape, ar if shape != "stake" else max(ar, 6.0))
-    fig, ax = _fig(5.2, 6.0)
-    draw_task(t, ax=ax)
-    ax.set_ylim(-t.length - 1.2, t.chamfer_half_width + 0.2)
-    ax.set_title(f"{_peg_name(shape)}: feature numbering, AR {t.aspect_ratio:g}", fontsize=9)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(8.4, 5.6), gridspec_kw={"width_ratios": [2.2, 1]})
+    a1.add_patch(_Poly(t.fixed, closed=True, **FIXED_STYLE))
+    _label_polygon(a1, t.fixed, 1.0, "V", "E", "0.1", fs=8)        # edge labels in the material
+    b, L = t.chamfer_half_width, t.length
+    a1.set_xlim(-b - 1.6, b + 1.6)
+    a1.set_ylim(-L - 1.6, b + 0.6)
+    a1.set_title("fixed part (clockwise)", fontsize=9)
+    a2.add_patch(_Poly(t.peg, closed=True, **PEG_STYLE))
+    _label_polygon(a2, t.peg, 1.0, "V", "E", "navy", fs=8)
+    a2.set_xlim(-1.2, 1.2)
+    a2.set_ylim(-L - 0.6, 0.6)
+    a2.set_title("peg, body frame (counter-clockwise)", fontsize=9)
+    for ax in (a1, a2):
+        ax.set_aspect("equal")
+        ax.set_xlabel("x / W")
+        ax.set_ylabel("y / W")
+    fig.suptitle(f"{_peg_name(shape)}: feature numbering, AR {t.aspect_ratio:g}", fontsize=10)
+    fig.tight_layout()
     return fig
 
 
