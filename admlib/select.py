@@ -575,6 +575,22 @@ class Selection:
     generations: int = 0
 
 
+def _restore_feasibility(problem: Problem, starts, seed: int, settings: GASettings,
+                         progress=None):
+    """A feasibility search on the constraints alone (the friction baseline's inner
+    search): GA on the margins from the given starts, stopped at the first feasible
+    candidate, then SLSQP on the worst margin.  Returns (params, feasible)."""
+    fp = Problem(problem.task, problem.constraint, None, problem.mu)
+    p, ev, _, _ = genetic_search(fp, seed, GASettings(**{**settings.__dict__, "runs": 2}),
+                                 init=np.atleast_2d(starts), objective=False,
+                                 stop_when_feasible=True, progress=progress)
+    if not ev.feasible[0]:
+        p = multi_polish(fp, [p], objective=False, seed=seed)
+        ev = evaluate(p[None], fp, objective=False)
+    problem.evaluations += fp.evaluations
+    return p, bool(ev.feasible[0])
+
+
 def _certify_and_refine(problem, p, grid, objective, rounds_max, seed, settings, timings,
                         progress=None):
     """Exchange method (THEORY §8): check the dense grid, add violators, re-optimise."""
@@ -598,9 +614,11 @@ def _certify_and_refine(problem, p, grid, objective, rounds_max, seed, settings,
         t = time.perf_counter()
         ev = evaluate(p[None], problem, objective=objective)
         if not ev.feasible[0]:
+            pf, ok = _restore_feasibility(problem, p, seed + 1000 * (rnd + 1), settings, progress)
             p2, _, _, _ = genetic_search(problem, seed + 1000 * (rnd + 1),
-                                      GASettings(**{**settings.__dict__, "runs": 1}), init=p,
-                                      objective=objective, progress=progress)
+                                         GASettings(**{**settings.__dict__, "runs": 1}),
+                                         init=np.vstack([pf, p]), objective=objective,
+                                         progress=progress)
             p = p2
         timings["ga"] = timings.get("ga", 0.0) + time.perf_counter() - t
         t = time.perf_counter()
@@ -620,6 +638,15 @@ def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, grid
     seeds = bound_seeds(task, velocity, task.mu, seed=seed)
     p_ga, ev_ga, gens, run_bests = genetic_search(problem, seed, settings, init=seeds,
                                                   progress=progress)
+    if not ev_ga.feasible[0]:
+        # no feasible candidate: find one on the constraints alone, then search again
+        pf, ok = _restore_feasibility(problem, np.vstack([p_ga, run_bests]), seed + 17,
+                                      settings, progress)
+        if ok:
+            init = pf[None] if seeds is None else np.vstack([pf, seeds])
+            p_ga, ev_ga, g2, run_bests = genetic_search(problem, seed + 17, settings,
+                                                        init=init, progress=progress)
+            gens += g2
     timings["ga"] = time.perf_counter() - t
     t = time.perf_counter()
     p = multi_polish(problem, [p_ga, *run_bests], seed=seed)
