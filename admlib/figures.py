@@ -1686,6 +1686,15 @@ def run_notebooks(names=None, *, data_dir=None, figures_dir=FIGURES_DIR, out_dir
     if smoke or recompute:                # compute the missing runs once, up front, in parallel
         for s in SHAPES:
             load_runs(s, data_dir, smoke=smoke, recompute=recompute, allow_missing=allow_missing)
+    elif not allow_missing:               # fail fast, before any kernel starts
+        from .sweep import DATA_DIR, record_path
+        for s in SHAPES:
+            gone = [x for x in shape_specs(s) if not record_path(x, data_dir or DATA_DIR).exists()]
+            if gone:
+                raise FileNotFoundError(
+                    f"{len(gone)} of {len(shape_specs(s))} {s} runs are missing from "
+                    f"{data_dir or DATA_DIR}/runs, e.g. {'; '.join(x.label() for x in gone[:5])}. "
+                    "Run `make runs` (or `make figures RECOMPUTE=1`), or pass --smoke or --allow-missing.")
 
     def one(nb):
         t = time.perf_counter()
@@ -1715,9 +1724,13 @@ def cmd_figures(a) -> int:
         print(f"wrote {p}", file=sys.stderr)
         return 0
     t = time.perf_counter()
-    res = run_notebooks(a.only, data_dir=a.data_dir, figures_dir=a.figures_dir, smoke=a.smoke,
-                        recompute=a.recompute, allow_missing=a.allow_missing, jobs=a.jobs,
-                        log=lambda m: print(m, file=sys.stderr))
+    try:
+        res = run_notebooks(a.only, data_dir=a.data_dir, figures_dir=a.figures_dir, smoke=a.smoke,
+                            recompute=a.recompute, allow_missing=a.allow_missing, jobs=a.jobs,
+                            log=lambda m: print(m, file=sys.stderr))
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(f"{len(res)} notebooks in {time.perf_counter() - t:.1f} s → {a.figures_dir}", file=sys.stderr)
     return 0
 
