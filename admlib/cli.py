@@ -94,16 +94,10 @@ def main(argv=None) -> int:
     e.add_argument("--json", action="store_true")
     e.set_defaults(fn=cmd_evaluate)
 
-    try:
-        from .sweep import add_commands
-        add_commands(sub)
-    except ImportError:
-        pass
-    try:
-        from .figures import add_commands as add_fig
-        add_fig(sub)
-    except ImportError:
-        pass
+    from .figures import add_commands as add_fig
+    from .sweep import add_commands
+    add_commands(sub)
+    add_fig(sub)
 
     a = p.parse_args(argv)
     from .geometry import TaskError

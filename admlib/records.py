@@ -78,6 +78,12 @@ def check_record(rec: dict) -> dict:
         raise RecordError(f"record must be a JSON object, got {type(rec).__name__}")
     if rec.get("schema") != SCHEMA:
         raise RecordError(f"record schema must be {SCHEMA!r}, got {rec.get('schema')!r}")
+    res = _req(rec, "result", dict, "")
+    if res.get("status") == "failed":        # a failed run carries its error, not results
+        _req(res, "error", str, "result")
+        _req(rec, "task", dict, "")
+        _req(rec, "provenance", dict, "")
+        return rec
     task = _req(rec, "task", dict, "")
     for k in ("aspect_ratio", "mu", "y_assembled", "margin_min"):
         _req(task, k, "number", "task")
@@ -89,14 +95,9 @@ def check_record(rec: dict) -> dict:
     if obj not in OBJECTIVES:
         raise RecordError(f"record objective must be one of {OBJECTIVES}, got {obj!r}")
     _req(rec, "options", dict, "")
-    res = _req(rec, "result", dict, "")
     st = _req(res, "status", str, "result")
     if st not in STATUSES:
         raise RecordError(f"record result.status must be one of {STATUSES}, got {st!r}")
-    if st == "failed":
-        _req(res, "error", str, "result")
-        _req(rec, "provenance", dict, "")
-        return rec
     A = _matrix(_req(res, "admittance", list, "result"), (3, 3), "result.admittance")
     if not np.allclose(A, A.T, atol=1e-12) or np.linalg.eigvalsh(A)[0] <= 0:
         raise RecordError("record result.admittance is not symmetric positive definite")

@@ -138,7 +138,6 @@ def grid_specs(shapes, ars, mus, objectives, variants=("default",), seed=1,
 def run_spec(spec: RunSpec) -> dict:
     """Run one spec (in a worker) and return its record; a failure returns a ``failed``
     record carrying the error instead of raising."""
-    from . import __version__
     from .run import optimize
     t = time.perf_counter()
     try:
@@ -146,16 +145,21 @@ def run_spec(spec: RunSpec) -> dict:
         return optimize(task, spec.objective, two_point=spec.two_point, seed=spec.seed,
                         settings=spec.settings())
     except Exception as exc:   # recorded, and the sweep goes on
-        try:
-            tj = spec.task().to_json()
-        except Exception:
-            tj = {"shape": spec.shape, "aspect_ratio": spec.ar, "mu": spec.mu}
-        return {"schema": "admlib.run/1", "task": tj, "objective": spec.objective,
-                "options": spec.options() if _safe_options(spec) else {},
-                "result": {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
-                           "traceback": traceback.format_exc(limit=5)},
-                "provenance": {"admlib": __version__,
-                               "elapsed_s": round(time.perf_counter() - t, 3)}}
+        return _failed_record(spec, exc, time.perf_counter() - t)
+
+
+def _failed_record(spec: RunSpec, exc: BaseException, elapsed: float) -> dict:
+    """A ``failed`` record: the spec's task and options, the error and its traceback."""
+    from . import __version__
+    try:
+        tj = spec.task().to_json()
+    except Exception:
+        tj = {"shape": spec.shape, "aspect_ratio": spec.ar, "mu": spec.mu}
+    return {"schema": "admlib.run/1", "task": tj, "objective": spec.objective,
+            "options": spec.options() if _safe_options(spec) else {},
+            "result": {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                       "traceback": "".join(traceback.format_exception(exc, limit=5))},
+            "provenance": {"admlib": __version__, "elapsed_s": round(elapsed, 3)}}
 
 
 def _safe_options(spec):
@@ -240,11 +244,8 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
                 s = pending.pop(f)
                 try:
                     rec = f.result()
-                except Exception as exc:
-                    rec = {"schema": "admlib.run/1", "task": {}, "objective": s.objective,
-                           "options": {}, "result": {"status": "failed",
-                                                     "error": f"{type(exc).__name__}: {exc}"},
-                           "provenance": {}}
+                except Exception as exc:        # the worker itself died
+                    rec = _failed_record(s, exc, 0.0)
                 write_record(rec, record_path(s, data_dir))
                 if rec["result"]["status"] == "failed":
                     counts["failed"] += 1
