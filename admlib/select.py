@@ -573,22 +573,28 @@ class Selection:
     evaluations: int
     mu_max: float | None = None
     generations: int = 0
+    restarts: int = 0
 
 
 def _restore_feasibility(problem: Problem, starts, seed: int, settings: GASettings,
                          progress=None):
-    """A feasibility search on the constraints alone (the friction baseline's inner
-    search): GA on the margins from the given starts, stopped at the first feasible
-    candidate, then SLSQP on the worst margin.  Returns (params, feasible)."""
-    fp = Problem(problem.task, problem.constraint, None, problem.mu)
-    p, ev, _, _ = genetic_search(fp, seed, GASettings(**{**settings.__dict__, "runs": 2}),
-                                 init=np.atleast_2d(starts), objective=False,
-                                 stop_when_feasible=True, progress=progress)
-    if not ev.feasible[0]:
-        p = multi_polish(fp, [p], objective=False, seed=seed)
-        ev = evaluate(p[None], fp, objective=False)
-    problem.evaluations += fp.evaluations
-    return p, bool(ev.feasible[0])
+    """A feasibility search on the constraints alone, by continuation in friction: at
+    μ' = μ/2, 3μ/4, 0.9μ and μ in turn, a GA on the margins (seeded with the previous
+    point, stopped at the first feasible candidate) and then a local ascent of the
+    worst margin, which moves the point deep inside the feasible set before μ grows and
+    the set shrinks.  Returns (params, feasible at μ)."""
+    starts = np.atleast_2d(starts)
+    short = GASettings(**{**settings.__dict__, "runs": 2})
+    ok = False
+    for frac in (0.5, 0.75, 0.9, 1.0):
+        fp = Problem(problem.task, problem.constraint, None, problem.mu * frac)
+        p, ev, _, _ = genetic_search(fp, seed, short, init=starts, objective=False,
+                                     stop_when_feasible=True, progress=progress)
+        p = multi_polish(fp, [p], objective=False, seed=seed, max_starts=1)
+        ok = bool(evaluate(p[None], fp, objective=False).feasible[0])
+        problem.evaluations += fp.evaluations
+        starts = np.vstack([p, starts])[: settings.population // 2]
+    return p, ok
 
 
 def _certify_and_refine(problem, p, grid, objective, rounds_max, seed, settings, timings,
@@ -629,35 +635,53 @@ def _certify_and_refine(problem, p, grid, objective, rounds_max, seed, settings,
 
 def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, grid: ConfigSet,
                     *, seed: int = 1, settings: GASettings = GASettings(),
-                    refine_rounds: int = 5, progress=None) -> Selection:
+                    refine_rounds: int = 5, max_restarts: int = 3, gap_tol: float = 0.01,
+                    progress=None) -> Selection:
     """The thesis's method: min over A of max Vm over the velocity extremals, subject to
     force guidance at every constraint extremal and friction corner (THEORY §10)."""
     problem = Problem(task, constraint, velocity, task.mu)
     timings = {}
     t = time.perf_counter()
     seeds = bound_seeds(task, velocity, task.mu, seed=seed)
-    p_ga, ev_ga, gens, run_bests = genetic_search(problem, seed, settings, init=seeds,
-                                                  progress=progress)
-    if not ev_ga.feasible[0]:
-        # no feasible candidate: find one on the constraints alone, then search again
-        pf, ok = _restore_feasibility(problem, np.vstack([p_ga, run_bests]), seed + 17,
-                                      settings, progress)
-        if ok:
+    lb = lower_bound(task, velocity)[0]
+    best_p, best_key, ga_worst, gens, restarts = None, math.inf, math.nan, 0, 0
+    for r in range(1 + max_restarts):
+        # independent restarts only while the gap to the bound stays above gap_tol:
+        # where constraints bind, the thesis's GA settles in different basins by seed
+        s_r = seed + 7919 * r
+        p_ga, ev_ga, g, run_bests = genetic_search(problem, s_r, settings, init=seeds,
+                                                   progress=progress)
+        gens += g
+        if not ev_ga.feasible[0]:
+            # no feasible candidate: find one on the constraints alone, then search again
+            pf, ok = _restore_feasibility(problem, np.vstack([p_ga, run_bests]), s_r + 17,
+                                          settings, progress)
             init = pf[None] if seeds is None else np.vstack([pf, seeds])
-            p_ga, ev_ga, g2, run_bests = genetic_search(problem, seed + 17, settings,
+            p_ga, ev_ga, g2, run_bests = genetic_search(problem, s_r + 17, settings,
                                                         init=init, progress=progress)
             gens += g2
-    timings["ga"] = time.perf_counter() - t
-    t = time.perf_counter()
-    p = multi_polish(problem, [p_ga, *run_bests], seed=seed)
-    timings["polish"] = time.perf_counter() - t
+        if r == 0:
+            ga_worst = float(ev_ga.worst[0])
+        t1 = time.perf_counter()
+        p = multi_polish(problem, [p_ga, *run_bests], seed=s_r)
+        timings["polish"] = timings.get("polish", 0.0) + time.perf_counter() - t1
+        ev = evaluate(p[None], problem)
+        k = _keys(ev)[0]
+        if k < best_key:
+            best_p, best_key = p, k
+        restarts = r
+        if best_key < 1e6 and best_key - lb <= gap_tol * max(lb, 1e-12):
+            break
+    p = best_p
+    timings["ga"] = time.perf_counter() - t - timings.get("polish", 0.0)
     p, rounds = _certify_and_refine(problem, p, grid, True, refine_rounds, seed, settings,
                                     timings, progress)
     ev = evaluate(p[None], problem)
     feasible = bool(ev.feasible[0]) and rounds[-1]["violations"] == 0
     return Selection("optimal" if feasible else "infeasible", p, admittance_from_params(p),
-                     float(ev_ga.worst[0]), float(ev.worst[0]), float(ev.min_margin[0]),
-                     problem.constraint, rounds, timings, problem.evaluations, generations=gens)
+                     ga_worst, float(ev.worst[0]), float(ev.min_margin[0]),
+                     problem.constraint, rounds, timings, problem.evaluations, generations=gens,
+                     restarts=restarts)
 
 
 def select_friction(task: Task, constraint: ConfigSet, velocity: ConfigSet, grid: ConfigSet,
