@@ -36,7 +36,7 @@ STATUSES = ("optimal", "infeasible", "failed")
 OBJECTIVES = ("velocity", "friction")
 
 
-EXTREMAL_DIGITS = 13     # per-configuration numbers: q to ~1e-13, ample to recompute
+EXTREMAL_DIGITS = 11     # per-configuration numbers: q to ~1e-11 W, ample to recompute
 
 
 class RecordError(ValueError):
@@ -148,7 +148,7 @@ def _clean(x, digits: int = 17):
 
 def dumps(rec: dict) -> str:
     """Canonical JSON text of a record: one top-level field per line and one
-    configuration per line, configuration numbers to 13 significant digits (the rest exact), a trailing newline.
+    configuration per line, configuration numbers to 11 significant digits (the rest exact), a trailing newline.
 
     >>> print(dumps({"a": [1.0, 2.0], "extremals": [{"q": [0.1, 0.2]}]}))
     {
@@ -183,6 +183,7 @@ def write_record(rec: dict, path) -> Path:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
