@@ -434,6 +434,25 @@ def _mark_infeasible(ax, x, y, status, label=True):
                 label="infeasible (least-violating A)" if label else None, zorder=5)
 
 
+def _fit_feasible(ax, tables):
+    """Scale the y axis to the optimal runs, so one infeasible run (its least-violating
+    A can have a huge Vm) does not flatten the curves; off-scale infeasible points are
+    drawn as ▲ on the top edge with their value."""
+    ok = [np.asarray(T["vm"])[np.asarray(T["status"]) == "optimal"] for T in tables]
+    ok = np.concatenate([v[np.isfinite(v)] for v in ok]) if ok else np.zeros(0)
+    if not len(ok):
+        return
+    top = 1.15 * float(ok.max())
+    ax.set_ylim(0, top)
+    for T in tables:
+        st, y, x = np.asarray(T["status"]), np.asarray(T["vm"]), np.asarray(T["ar"])
+        off = (st != "optimal") & (y > top)
+        for xi, yi in zip(x[off], y[off]):
+            ax.plot([xi], [top], "^", color="k", ms=6, clip_on=False, zorder=6)
+            ax.annotate(f"{yi:.2f}", (xi, top), xytext=(4, -10), textcoords="offset points",
+                        fontsize=7)
+
+
 def _ar_axis(ax):
     ax.set_xlabel("aspect ratio L/W")
 
@@ -560,6 +579,7 @@ def plot_vm(runs: Runs, mus=MUS, *, lower_bound: bool = True, ax=None, title=Non
     _ar_axis(ax)
     ax.set_ylabel("worst Vm / nominal speed")
     ax.set_ylim(bottom=0)
+    _fit_feasible(ax, [runs.table(mu) for mu in mus])
     ax.set_title(title or f"{_peg_name(runs.shape)}: velocity quality")
     _legend(ax)
     return fig
@@ -579,6 +599,7 @@ def plot_no2p(runs: Runs, mu: float):
     _ar_axis(ax)
     ax.set_ylabel("worst Vm / nominal speed")
     ax.set_ylim(bottom=0)
+    _fit_feasible(ax, [runs.table(mu, two_point=tp) for tp in (True, False)])
     ax.set_title(f"{_peg_name(runs.shape)}: varying constraints, μ = {mu:g}")
     _legend(ax)
     return fig
