@@ -28,13 +28,25 @@ from .select import (GASettings, constraint_margins, lower_bound, mu_max_of,
 __all__ = ["optimize", "options_of", "GASettings", "git_revision"]
 
 
+_GIT = None
+
+
 def git_revision() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, cwd=Path(__file__).resolve().parent, timeout=5)
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+    """The revision of the admlib code this process runs: read once, at first use (a
+    worker's code is loaded when it starts), with ``-dirty`` for uncommitted changes."""
+    global _GIT
+    if _GIT is None:
+        here = Path(__file__).resolve().parent
+        try:
+            rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                                 text=True, cwd=here, timeout=5).stdout.strip()
+            dirty = subprocess.run(["git", "status", "--porcelain", "--", "."],
+                                   capture_output=True, text=True, cwd=here,
+                                   timeout=5).stdout.strip()
+            _GIT = (rev + ("-dirty" if dirty else "")) if rev else "unknown"
+        except (OSError, subprocess.SubprocessError):
+            _GIT = "unknown"
+    return _GIT
 
 
 def options_of(two_point: bool = True, seed: int = 1, settings: GASettings = GASettings(),

@@ -138,7 +138,8 @@ def grid_specs(shapes, ars, mus, objectives, variants=("default",), seed=1,
 def run_spec(spec: RunSpec) -> dict:
     """Run one spec (in a worker) and return its record; a failure returns a ``failed``
     record carrying the error instead of raising."""
-    from .run import optimize
+    from .run import git_revision, optimize
+    git_revision()
     t = time.perf_counter()
     try:
         task = spec.task()
