@@ -1186,7 +1186,7 @@ def plot_velocity_extremals(shape="rect", ar=6.0, sid="E4-V3"):
     return fig
 
 
-def plot_ideal_motion(shape="rect", ar=3.0, q=(1.2, 2.5, math.radians(4.0))):
+def plot_ideal_motion(shape="rect", ar=3.0, q=(0.9, 4.2, math.radians(4.0))):
     """The ideal motion: the centroid heads straight home at unit speed while the peg turns
     home (fig 2.6)."""
     t = make_task(shape, ar)
