@@ -63,38 +63,6 @@ def contact_wrenches(points, normals):
     return wrench(n, points), wrench(tang, points)
 
 
-def _dot(a, b):
-    return np.sum(a * b, -1)
-
-
-def _single(A, wn, wt, t0, mu, s):
-    """Motion keeping one loaded contact, friction sign s (thesis eq. 1.2, THEORY §5).
-
-    A (C,3,3); wn, wt (K,3); mu (K,); s (K,) → t (C,K,3), phi (C,K), ok (C,K)."""
-    w = wn + (mu * s)[:, None] * wt                      # (K, 3)
-    Aw = np.einsum("cij,kj->cki", A, w)                  # (C, K, 3)
-    den = _dot(wn[None], Aw)                             # (C, K)
-    num = -_dot(wn, t0)                                  # (K,)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        phi = np.where(den != 0, num[None] / den, -np.inf)
-    t = t0 + Aw * np.where(np.isfinite(phi), phi, 0.0)[..., None]
-    slide = -s * _dot(wt[None], t)                       # > 0: slides as assumed
-    ok = (phi > 0) & ((mu == 0)[None] | (slide > 0))
-    return t, phi, ok
-
-
-def _sign_candidates(wt, t0, mu):
-    """Friction signs to try per contact: −sign(w_t·t0), or both at a tie (μ' > 0).
-
-    Returns (K, 2) booleans for s = +1 and s = −1."""
-    d = _dot(wt, t0)
-    tie = np.abs(d) <= _TIE
-    s_nom = np.where(d > 0, -1.0, 1.0)
-    plus = (s_nom == 1.0) | (tie & (mu > 0))
-    minus = (s_nom == -1.0) & ~tie | (tie & (mu > 0))
-    return np.stack([plus, minus], -1)
-
-
 def _sign_options(d0, mu):
     """Friction-sign options per contact as a list of (sign, candidate mask).
 
