@@ -642,7 +642,19 @@ def plot_cross(runs: Runs, mu_e: float = 0.3, data: dict | None = None):
     ax.plot(T["ar"], T["lb"], "--", color="0.5", lw=0.9, label="lower bound LB")
     _ar_axis(ax)
     ax.set_ylabel(f"worst Vm at μ = {mu_e:g} / nominal speed")
-    ax.set_ylim(bottom=0)
+    # scale to the bulk of the curves: a few least-violating admittances of infeasible
+    # runs (tiny AR) would otherwise flatten them; those points are marked on the edge
+    vals = np.concatenate([np.asarray(y, float) for _, (x, y) in data.items()] or [np.zeros(1)])
+    vals = vals[np.isfinite(vals)]
+    if len(vals):
+        top = 1.15 * float(np.percentile(vals, 99))
+        ax.set_ylim(0, top)
+        for (lab, (x, y)), col in zip(data.items(), colors + ["k"]):
+            x, y = np.asarray(x, float), np.asarray(y, float)
+            off = y > top
+            ax.plot(x[off], np.full(off.sum(), top), "^", color=col, ms=6, clip_on=False)
+    else:
+        ax.set_ylim(bottom=0)
     ax.set_title(f"{_peg_name(runs.shape)}: motion quality at μ = {mu_e:g}")
     _legend(ax)
     return fig
