@@ -686,7 +686,7 @@ def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, grid
 
 def select_friction(task: Task, constraint: ConfigSet, velocity: ConfigSet, grid: ConfigSet,
                     *, seed: int = 1, settings: GASettings = GASettings(), tol: float = 5e-3,
-                    refine_rounds: int = 5, progress=None) -> Selection:
+                    progress=None) -> Selection:
     """Wiemer's baseline: the largest μ such that some A keeps every constraint extremal
     force-guided for all μ' ∈ [0, μ], by bisection on μ with a feasibility search
     (GA on the worst margin, stopped at the first feasible candidate, then SLSQP)."""
