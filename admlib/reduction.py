@@ -16,9 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import rot2
-from .motion import friction_corners, resolve_motion
+from .motion import friction_corners, resolve_corners
 
-__all__ = ["margin", "margin_matrix", "vertex_velocities", "guidance", "Guidance", "HOME_TOL"]
+__all__ = ["margin", "margin_matrix", "vertex_velocities", "constraint_margins", "corner_list",
+           "HOME_TOL"]
 
 HOME_TOL = 1e-9
 
@@ -71,41 +72,58 @@ def margin(peg, q, t, *, matrix=None) -> np.ndarray:
     return rate.min(-1)
 
 
-class Guidance:
-    """Force guidance of a configuration set under many admittances (THEORY §5–§6).
-
-    Attributes (arrays over candidates C and configurations K):
-    ``margin`` (C, K): the worst margin over the friction corners (−inf where a motion is
-    invalid); ``valid`` (C, K): every corner's motion valid; ``corner_margins``
-    (corners, C, K).
-    """
-
-    def __init__(self, margin, valid, corner_margins):
-        self.margin = margin
-        self.valid = valid
-        self.corner_margins = corner_margins
-
-    def guided(self, m_min: float):
-        return self.valid & (self.margin >= m_min)
+def corner_list(mu: float, nc):
+    """The friction corners to check for a set of configurations (docs/theory.md §5):
+    μ' = 0 alone when μ = 0; {0, μ} when every configuration has one contact; the four
+    corners of [0, μ]² otherwise."""
+    if mu <= 0:
+        return friction_corners(0.0, nc)[:1]
+    if np.all(np.asarray(nc) == 1):
+        return friction_corners(mu, nc)[:2]
+    return friction_corners(mu, nc)
 
 
-def guidance(A, configs, peg, t0, mu: float) -> Guidance:
-    """Evaluate force guidance at every friction corner μ' ∈ {0, μ} per contact.
+def _cached_matrix(peg, cs):
+    """margin_matrix of a ConfigSet, cached on the (immutable) set."""
+    key = "_admlib_margin_matrix"
+    cached = getattr(cs, "__dict__", {}).get(key)
+    if cached is None:
+        cached = margin_matrix(peg, cs.q)
+        object.__setattr__(cs, key, cached)
+    return cached
 
-    ``A`` (C, 3, 3); ``configs``: a :class:`admlib.configs.ConfigSet`.  An invalid
-    motion counts as margin −inf.
-    """
+
+def constraint_margins(A, task, cs, mu: float, corners=None):
+    """Margins at every friction corner, (corners, C, K), with invalid motions at −inf,
+    and validity (C, K): every corner's motion valid.
+
+    The one home of the margin-over-friction-corners computation (docs/theory.md §5–§6).
+    ``A`` (C, 3, 3) or (3, 3); ``cs``: a :class:`admlib.configs.ConfigSet`; ``corners``:
+    a list of (K, 2) friction settings replacing the corners of ``mu`` (used to check
+    μ' inside [0, μ]).  One-contact rows take the first two corners; where a list holds
+    more, their margins repeat (harmless for a minimum over corners)."""
     A = np.asarray(A, float)
     if A.ndim == 2:
         A = A[None]
-    corners = friction_corners(mu, configs.nc) if mu > 0 else friction_corners(0.0, configs.nc)[:1]
-    if mu > 0 and np.all(configs.nc == 1):
-        corners = corners[:2]
-    ms, vs = [], []
-    for c in corners:
-        mot = resolve_motion(A, configs.wn, configs.wt, configs.nc, t0, c)
-        m = margin(peg, configs.q, mot.t)
-        ms.append(np.where(mot.valid, m, -np.inf))
-        vs.append(mot.valid)
-    ms = np.stack(ms)
-    return Guidance(ms.min(0), np.all(np.stack(vs), 0), ms)
+    C, K = A.shape[0], len(cs)
+    n_one = None if corners is None else len(corners)
+    corners = corner_list(mu, cs.nc) if corners is None else corners
+    nco = len(corners)
+    n_one = min(2, nco) if n_one is None else n_one
+    ms = np.full((nco, C, K), np.inf)
+    valid = np.ones((C, K), bool)
+    E, home = _cached_matrix(task.peg, cs)
+    for rows, cl in ((cs.nc == 1, corners[:n_one]), (cs.nc == 2, corners)):
+        if not rows.any():
+            continue
+        idx = np.nonzero(rows)[0]
+        n = len(cl)
+        mus = np.stack([c[idx] for c in cl])                           # (n, k, 2)
+        mot = resolve_corners(A, cs.wn[idx], cs.wt[idx], cs.nc[idx], task.t0, mus)
+        m = margin(task.peg, None, mot.t, matrix=(E[idx], home[idx]))  # (C, n, k)
+        m = np.where(mot.valid, m, -np.inf)
+        ms[:n, :, idx] = np.swapaxes(m, 0, 1)
+        if n < nco:
+            ms[n:, :, idx] = np.swapaxes(m, 0, 1)[np.arange(nco - n) % n]
+        valid[:, idx] &= mot.valid.all(1)
+    return ms, valid

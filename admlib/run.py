@@ -22,8 +22,8 @@ from .metric import ideal_twist, second_moments, velocity_metric
 from .motion import resolve_motion
 from .records import check_record
 from .screws import compliance_center
-from .select import (GASettings, constraint_margins, lower_bound, mu_max_of,
-                     select_friction, select_velocity)
+from .reduction import constraint_margins
+from .selection import GASettings, lower_bound, mu_max_of, select_friction, select_velocity
 
 __all__ = ["optimize", "options_of", "GASettings", "git_revision"]
 
@@ -76,9 +76,13 @@ def _entries(task, A, cs: ConfigSet, use_vm: bool):
 
 def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
              seed: int = 1, settings: GASettings = GASettings(), refine_rounds: int = 5,
-             progress=None) -> dict:
+             seeds=None, progress=None) -> dict:
     """Select an admittance for a task and return its run record (never raises for an
-    infeasible task: that is recorded as ``status: infeasible``)."""
+    infeasible task: that is recorded as ``status: infeasible``).
+
+    ``seeds``: admittances known for the task, as ``[{"source": str, "admittance":
+    3×3}]`` (neighbouring runs of a sweep, the other objective's run); they start the
+    search and are recorded in ``result.seeds``, so the record can be reproduced."""
     if objective not in ("velocity", "friction"):
         raise ValueError(f"objective must be 'velocity' or 'friction', got {objective!r}")
     t_start = time.perf_counter()
@@ -94,12 +98,15 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
         grid_states = [s for s in an.states if s.kind == "single"]
     grid = certification_grid(task, grid_states)
     t_states = time.perf_counter() - t
+    seeds = list(seeds or [])
+    extra = np.array([s["admittance"] for s in seeds], float) if seeds else None
     if objective == "velocity":
-        sel = select_velocity(task, cons, vel, grid, seed=seed, settings=settings,
-                              refine_rounds=refine_rounds, progress=progress)
-    else:
-        sel = select_friction(task, cons, vel, grid, seed=seed, settings=settings,
+        sel = select_velocity(task, cons, vel, grid_states, seed=seed, settings=settings,
+                              refine_rounds=refine_rounds, extra_seeds=extra,
                               progress=progress)
+    else:
+        sel = select_friction(task, cons, vel, grid_states, seed=seed, settings=settings,
+                              extra_seeds=extra, progress=progress)
     A = sel.admittance
     t = time.perf_counter()
     lb, lbk = lower_bound(task, vel)
@@ -122,10 +129,9 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
     finite = [m for m in margins if m is not None]
     min_margin = None if n_invalid else (min(finite) if finite else None)
 
-    # certification summary on the dense grid
-    cm, valid = constraint_margins(A[None], task, grid, task.mu)
-    gm = cm.min(0)[0]
-    gviol = int(np.sum(~(gm >= task.margin_min)))
+    # certification: the gapless certificate of the final admittance (its last round)
+    last = sel.rounds[-1]
+    gviol = int(last["violations"])
     gvm = None
     if len(grid):
         mot = resolve_motion(A[None], grid.wn, grid.wt, grid.nc, task.t0, task.mu)
@@ -155,15 +161,23 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
             "ga_vm_worst": sel.ga_vm_worst,
             "polished_vm_worst": sel.vm_worst,
             "params": sel.params.tolist(),
+            "chosen_by": sel.chosen_by,
+            "asymmetric_advantage": sel.asymmetric_advantage,
+            "mu_max_method": sel.mu_max_method,
+            "seeds": [{"source": str(s["source"]),
+                       "admittance": np.asarray(s["admittance"], float).tolist()}
+                      for s in seeds],
         },
         "states": [s.id for s in an.states],
         "constraint_states": [s.id for s in grid_states],
         "extremals": vel_entries + con_entries,
         "certification": {
-            "configurations": int(len(grid)),
+            "configurations": int(last["configurations"]),
             "violations": gviol,
-            "min_margin": float(gm[np.isfinite(gm)].min()) if np.any(np.isfinite(gm)) else None,
+            "min_margin": last["min_margin"],
             "max_vm": gvm,
+            "method": sel.certification_method["method"],
+            "incomplete_states": list(sel.certification_method["incomplete"]),
             "rounds": sel.rounds,
             "added": int(np.sum(sel.constraint.use == 2)),
         },
@@ -174,6 +188,8 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
             "evaluations": int(sel.evaluations),
             "generations": int(sel.generations),
             "restarts": int(sel.restarts),
+            "stop_reason": sel.stop,
+            "stages": sel.stages,
             "timings_s": {"states": round(t_states, 4), "lower_bound": round(t_lb, 4),
                           **{k: round(v, 4) for k, v in sel.timings.items()}},
         },

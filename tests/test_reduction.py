@@ -8,7 +8,7 @@ from scipy.linalg import expm
 from admlib.configs import ConfigSet, edge_length, parse_state, single_config, two_point_config
 from admlib.geometry import make_task, rect_task
 from admlib.motion import resolve_motion
-from admlib.reduction import guidance, margin, vertex_velocities
+from admlib.reduction import constraint_margins, margin, vertex_velocities
 from admlib.screws import admittance_from_params
 
 SHAPES = [("rect", 6.0), ("rect", 0.5), ("tri", 3.0), ("stake", 6.0), ("stake", 12.0)]
@@ -127,13 +127,19 @@ def _configs(task, rng):
 
 
 @pytest.mark.parametrize("mu", [0.0, 0.3, 0.7])
-def test_guidance_is_worst_over_corners(mu):
+def test_constraint_margins_is_worst_over_independent_corners(mu):
+    """The optimiser's constraint function against an enumeration written here: every
+    μ' ∈ {0, μ} per contact, on a set mixing one- and two-contact rows, plus a row whose
+    nominal sliding ties (w_t·t0 = 0), where both friction signs must be tried."""
     rng = np.random.default_rng(43)
     task = rect_task(6.0, mu)
     cs = _configs(task, rng)
+    # a tie: the flat floor of the hole under the peg tip (E-V with a horizontal edge)
+    tie = ConfigSet.from_ids(task, ["V7-E4 E4-V3"], two_point_config(task, "V7-E4 E4-V3", [-0.05])[0])
+    cs = ConfigSet.concat([cs, tie])
     A = admittance_from_params(rng.normal(size=(10, 5)) * 0.8)
-    gd = guidance(A, cs, task.peg, task.t0, mu)
-    # corners enumerated here, independently: μ' ∈ {0, μ} per contact
+    ms, valid_lib = constraint_margins(A, task, cs, mu)
+    got = ms.min(0)
     worst = np.full((10, len(cs)), np.inf)
     valid = np.ones((10, len(cs)), bool)
     for m1 in {0.0, mu}:
@@ -142,8 +148,32 @@ def test_guidance_is_worst_over_corners(mu):
             mot = resolve_motion(A, cs.wn, cs.wt, cs.nc, task.t0, mm)
             worst = np.minimum(worst, np.where(mot.valid, margin(task.peg, cs.q, mot.t), -np.inf))
             valid &= mot.valid
-    np.testing.assert_array_equal(gd.valid, valid)
-    np.testing.assert_allclose(gd.margin, worst, rtol=1e-12, atol=1e-14)
-    assert np.all(gd.margin[~valid] == -np.inf)
-    np.testing.assert_array_equal(gd.guided(0.01), valid & (worst >= 0.01))
-    assert 0 < gd.guided(0.01).sum() < gd.guided(0.01).size
+    np.testing.assert_array_equal(valid_lib, valid)
+    np.testing.assert_allclose(got, worst, rtol=1e-12, atol=1e-14)
+    assert np.all(got[~valid] == -np.inf)
+    guided = valid & (worst >= 0.01)
+    assert 0 < guided.sum() < guided.size
+    assert set(cs.nc.tolist()) == {1, 2}
+
+
+def test_constraint_margins_sign_tie_tries_both_signs():
+    """A single contact whose nominal motion does not slide (w_t·t0 = 0): with friction,
+    either sign may hold; the library's motion must equal the consistent one, checked
+    here by testing both signs by hand."""
+    from admlib.motion import contact_wrenches
+    task = rect_task(6.0, 0.5)
+    wn, wt = contact_wrenches(np.array([[0.5, -6.0]]), np.array([[0.0, 1.0]]))  # floor under a corner
+    assert abs(wt[0] @ task.t0) < 1e-15
+    A = admittance_from_params(np.array([[0.3, -0.2, 0.5, 0.1, -0.3]]))
+    mot = resolve_motion(A, wn[:, None], wt[:, None], [1], task.t0, 0.5)
+    n_ok = 0
+    for s in (1.0, -1.0):
+        w = wn[0] + 0.5 * s * wt[0]
+        phi = -(wn[0] @ task.t0) / (wn[0] @ A[0] @ w)
+        t = task.t0 + phi * (A[0] @ w)
+        if phi > 0 and -s * (wt[0] @ t) > 0:
+            n_ok += 1
+            t_ok = t
+    assert mot.valid[0, 0] == (n_ok == 1)
+    if n_ok == 1:
+        np.testing.assert_allclose(mot.t[0, 0], t_ok, atol=1e-12)
