@@ -1,5 +1,10 @@
-"""The run record (../shared/RUN_RECORD.md): building, validating, reading, writing,
-and recomputing it from the record alone.
+"""The run record (docs/run-record.md): validating, reading, writing, and recomputing
+it from the record alone.
+
+Validation uses the JSON Schemas shipped in ``admlib/schema/`` (draft 2020-12) through
+the ``jsonschema`` package; only what a schema cannot express (finite numbers, a
+symmetric positive-definite admittance) is checked in code.  Every error names the path
+of the bad value.
 
 The record is the public contract: an outside tool can check a published admittance
 from it without admlib, because it carries the task's full geometry and, for every
@@ -13,11 +18,13 @@ admlib.records.RecordError: record schema must be 'admlib.run/1', got 'admlib.ru
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
 import os
 import tempfile
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -28,12 +35,11 @@ from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
 from .select import constraint_margins
 
-__all__ = ["SCHEMA", "RecordError", "check_record", "read_record", "write_record",
-           "recompute", "task_key", "dumps"]
+__all__ = ["SCHEMA", "RecordError", "check_record", "check_task", "validator", "read_record",
+           "write_record", "recompute", "task_key", "dumps"]
 
 SCHEMA = "admlib.run/1"
-STATUSES = ("optimal", "infeasible", "failed")
-OBJECTIVES = ("velocity", "friction")
+SCHEMA_FILES = ("run-record", "task")       # admlib/schema/<name>.schema.json
 
 
 EXTREMAL_DIGITS = 11     # per-configuration numbers: q to ~1e-11 W, ample to recompute
@@ -43,85 +49,179 @@ class RecordError(ValueError):
     """A run record that is unreadable or breaks the schema."""
 
 
-def _req(d, key, kind, where):
-    if not isinstance(d, dict) or key not in d:
-        raise RecordError(f"record {where} is missing {key!r}")
-    v = d[key]
-    if kind == "number":
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise RecordError(f"record {where}.{key} must be a finite number, got {v!r}")
-    elif kind == "number?":
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
-                              or not math.isfinite(v)):
-            raise RecordError(f"record {where}.{key} must be a finite number or null, got {v!r}")
-    elif not isinstance(v, kind):
-        raise RecordError(f"record {where}.{key} must be {getattr(kind, '__name__', kind)}, "
-                          f"got {type(v).__name__}")
-    return v
+def _schema(name: str) -> dict:
+    """A JSON Schema shipped with the package (``admlib/schema/<name>.schema.json``)."""
+    return json.loads(resources.files(__package__).joinpath(
+        "schema", f"{name}.schema.json").read_text(encoding="utf-8"))
 
 
-def _matrix(v, shape, where):
-    try:
-        a = np.array(v, float)
-    except (TypeError, ValueError):
-        raise RecordError(f"record {where} is not numeric") from None
-    if shape is not None and a.shape != shape:
-        raise RecordError(f"record {where} must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise RecordError(f"record {where} has non-finite entries")
-    return a
+@functools.lru_cache(maxsize=None)
+def validator(name: str = "run-record"):
+    """The compiled draft 2020-12 validator of a shipped schema: ``"run-record"`` or
+    ``"task"``.  Built once per process; the run-record schema resolves the task schema
+    through a registry, so neither file needs a network or a path to find the other.
+
+    >>> validator("task").is_valid({"shape": "rect"})
+    False
+    """
+    if name not in SCHEMA_FILES:
+        raise ValueError(f"schema must be one of {SCHEMA_FILES}, got {name!r}")
+    from jsonschema import Draft202012Validator
+    from referencing import Registry, Resource
+    schemas = {n: _schema(n) for n in SCHEMA_FILES}
+    for s in schemas.values():
+        Draft202012Validator.check_schema(s)
+    registry = Registry().with_resources(
+        (s["$id"], Resource.from_contents(s)) for s in schemas.values())
+    return Draft202012Validator(schemas[name], registry=registry)
+
+
+def _where(path) -> str:
+    """A JSON location as ``result.admittance[0][2]`` (empty for the root)."""
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out
+
+
+def _json_type(v) -> str:
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "boolean"
+    if isinstance(v, (int, float)):
+        return "number"
+    return {str: "string", list: "array", dict: "object"}.get(type(v), type(v).__name__)
+
+
+def _short(v, n: int = 60) -> str:
+    r = repr(v)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
+def _describe(err, root: str) -> str:
+    """One line naming the path of the bad value and the rule it broke."""
+    where = _where(err.absolute_path)
+    kind, rule, v = err.validator, err.validator_value, err.instance
+    if kind == "required":
+        missing = [k for k in rule if isinstance(v, dict) and k not in v]
+        key = missing[0] if missing else "?"
+        return f"{root} {where + '.' if where else ''}{key} is missing"
+    if kind == "additionalProperties" and isinstance(v, dict):
+        known = set(err.schema.get("properties", {}))
+        extra = sorted(k for k in v if k not in known)
+        key = extra[0] if extra else "?"
+        return f"{root} {where + '.' if where else ''}{key} is not a field of the schema"
+    at = f"{root} {where}" if where else root
+    if kind == "type":
+        want = " or ".join(rule) if isinstance(rule, list) else rule
+        got = _json_type(v)
+        return f"{at} must be of type {want}, got {got}" + ("" if v is None else f" {_short(v)}")
+    if kind == "enum":
+        return f"{at} must be one of {', '.join(map(repr, rule))}, got {_short(v)}"
+    if kind == "const":
+        return f"{at} must be {rule!r}, got {_short(v)}"
+    if kind in ("minItems", "maxItems"):
+        return f"{at} must have {'at least' if kind == 'minItems' else 'at most'} {rule} items, got {len(v)}"
+    if kind in ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum"):
+        op = {"minimum": "≥", "exclusiveMinimum": ">", "maximum": "≤", "exclusiveMaximum": "<"}[kind]
+        return f"{at} must be {op} {rule}, got {_short(v)}"
+    if kind == "pattern":
+        return f"{at} {_short(v)} is not a valid state ID (Vi-Ej, Ei-Vj, or two joined by a space)"
+    return f"{at}: {err.message if len(err.message) <= 200 else err.message[:197] + '...'}"
+
+
+def _branches(err) -> int:
+    """How many conditional branches (then/else) led to an error: an error in a field
+    itself beats the consequence it has on a conditional (a bad ``use`` before the ``vm``
+    that ``use`` would require)."""
+    return sum(1 for p in err.schema_path if p in ("then", "else"))
+
+
+def _validate(doc, name: str, root: str):
+    from jsonschema.exceptions import best_match
+    errors = list(validator(name).iter_errors(doc))
+    if errors:
+        fewest = min(map(_branches, errors))
+        err = best_match(e for e in errors if _branches(e) == fewest)
+        raise RecordError(_describe(err, root))
+
+
+def _non_finite(x, path=()):
+    """The path of the first non-finite float in a JSON-like document, or None."""
+    if isinstance(x, float):
+        return None if math.isfinite(x) else path
+    if isinstance(x, dict):
+        items = x.items()
+    elif isinstance(x, list):
+        items = enumerate(x)
+    else:
+        return None
+    for k, v in items:
+        if isinstance(v, (dict, list, float)):
+            p = _non_finite(v, path + (k,))
+            if p is not None:
+                return p
+    return None
+
+
+def _check_admittance(A, where: str):
+    """Symmetric (to 1e-9 of its largest entry) and positive definite: what a schema
+    cannot say about a 3×3 array."""
+    a = np.array(A, float)
+    tol = 1e-9 * max(float(np.abs(a).max()), 1e-300)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            if abs(a[i, j] - a[j, i]) > tol:
+                raise RecordError(f"record {where} is not symmetric: a{i + 1}{j + 1} = "
+                                  f"{float(a[i, j])!r} but a{j + 1}{i + 1} = {float(a[j, i])!r}")
+    ev = float(np.linalg.eigvalsh(0.5 * (a + a.T))[0])
+    if ev <= 0:
+        raise RecordError(f"record {where} is not positive definite: smallest eigenvalue "
+                          f"{ev:.6g}")
+
+
+def check_task(task: dict) -> dict:
+    """Validate a task file (or a record's ``task``) against ``task.schema.json``;
+    return it, or raise RecordError naming the path of the bad value.  The polygon
+    rules (convex, counter-clockwise peg; simple, clockwise fixed part) are checked
+    when the task is built, by :class:`admlib.geometry.Task`.
+
+    >>> from admlib.geometry import rect_task
+    >>> check_task({**rect_task(6).to_json(), "mu": "0.3"})
+    Traceback (most recent call last):
+    ...
+    admlib.records.RecordError: task mu must be of type number, got string '0.3'
+    """
+    _validate(task, "task", "task")
+    bad = _non_finite(task)
+    if bad is not None:
+        raise RecordError(f"task {_where(bad)} must be finite")
+    return task
 
 
 def check_record(rec: dict) -> dict:
-    """Validate a run record against the schema; return it, or raise RecordError."""
+    """Validate a run record against ``run-record.schema.json`` (docs/run-record.md);
+    return it, or raise RecordError naming the path of the bad value.
+
+    Beyond the schema: every number finite, and ``result.admittance`` symmetric positive
+    definite.
+
+    >>> check_record({"schema": "admlib.run/1", "result": {"status": "optimal"}})
+    Traceback (most recent call last):
+    ...
+    admlib.records.RecordError: record task is missing
+    """
     if not isinstance(rec, dict):
         raise RecordError(f"record must be a JSON object, got {type(rec).__name__}")
     if rec.get("schema") != SCHEMA:
         raise RecordError(f"record schema must be {SCHEMA!r}, got {rec.get('schema')!r}")
-    res = _req(rec, "result", dict, "")
-    if res.get("status") == "failed":        # a failed run carries its error, not results
-        _req(res, "error", str, "result")
-        _req(rec, "task", dict, "")
-        _req(rec, "provenance", dict, "")
-        return rec
-    task = _req(rec, "task", dict, "")
-    for k in ("aspect_ratio", "mu", "y_assembled", "margin_min"):
-        _req(task, k, "number", "task")
-    _req(task, "shape", str, "task")
-    _req(task, "bounds", dict, "task")
-    _matrix(_req(task, "peg", list, "task"), None, "task.peg")
-    _matrix(_req(task, "fixed", list, "task"), None, "task.fixed")
-    obj = _req(rec, "objective", str, "")
-    if obj not in OBJECTIVES:
-        raise RecordError(f"record objective must be one of {OBJECTIVES}, got {obj!r}")
-    _req(rec, "options", dict, "")
-    st = _req(res, "status", str, "result")
-    if st not in STATUSES:
-        raise RecordError(f"record result.status must be one of {STATUSES}, got {st!r}")
-    A = _matrix(_req(res, "admittance", list, "result"), (3, 3), "result.admittance")
-    if not np.allclose(A, A.T, atol=1e-12) or np.linalg.eigvalsh(A)[0] <= 0:
-        raise RecordError("record result.admittance is not symmetric positive definite")
-    for k in ("vm_worst", "vm_lower_bound"):
-        _req(res, k, "number", "result")
-    _req(res, "min_margin", "number?", "result")
-    _req(res, "mu_max", "number?", "result")
-    _matrix(_req(res, "compliance_center", list, "result"), (2,), "result.compliance_center")
-    dom = _req(res, "dominating", dict, "result")
-    _req(dom, "state", str, "result.dominating")
-    _matrix(_req(dom, "q", list, "result.dominating"), (3,), "result.dominating.q")
-    ext = _req(rec, "extremals", list, "")
-    for k, e in enumerate(ext):
-        w = f"extremals[{k}]"
-        _req(e, "state", str, w)
-        _matrix(_req(e, "q", list, w), (3,), w + ".q")
-        if _req(e, "use", str, w) not in ("velocity", "constraint", "certification"):
-            raise RecordError(f"record {w}.use must be velocity, constraint or certification")
-        _req(e, "vm", "number?", w)
-        _req(e, "margin", "number?", w)
-    cert = _req(rec, "certification", dict, "")
-    for k in ("configurations", "violations"):
-        _req(cert, k, "number", "certification")
-    _req(rec, "provenance", dict, "")
+    _validate(rec, "run-record", "record")
+    bad = _non_finite(rec)
+    if bad is not None:
+        raise RecordError(f"record {_where(bad)} must be finite")
+    if rec["result"]["status"] != "failed":
+        _check_admittance(rec["result"]["admittance"], "result.admittance")
     return rec
 
 
