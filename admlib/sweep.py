@@ -8,7 +8,7 @@ resumes where it stopped.  A corrupt or schema-invalid file is reported and reco
 
 Runs execute on any ``concurrent.futures``-style executor: local worker processes by
 default, or a Dask cluster (``distributed.Client(address).get_executor()``).  Each run
-seeds its own randomness inside the worker (:func:`admlib.select.genetic_search`).
+seeds its own randomness inside the worker (:func:`admlib.selection.genetic_search`).
 
 >>> specs = thesis_specs()
 >>> len(specs)
@@ -34,7 +34,8 @@ import numpy as np
 from .records import RecordError, dumps, read_record, task_key, write_record
 
 __all__ = ["RunSpec", "thesis_specs", "grid_specs", "run_spec", "record_path", "run_sweep",
-           "write_summary", "load_records", "parse_range", "add_commands", "DATA_DIR"]
+           "write_summary", "load_records", "parse_range", "add_commands", "DATA_DIR",
+           "friction_seeds", "check_neighbours", "refine_pass", "scan_records"]
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 THESIS_AR = tuple(round(0.2 * k, 1) for k in range(1, 101))
@@ -57,7 +58,7 @@ class RunSpec:
         return make_task(self.shape, self.ar, self.mu)
 
     def settings(self):
-        from .select import GASettings
+        from .selection import GASettings
         if self.generations is None:
             return GASettings()
         return GASettings(generations=self.generations, runs=1 if self.generations < 20 else 4)
@@ -135,16 +136,17 @@ def grid_specs(shapes, ars, mus, objectives, variants=("default",), seed=1,
     return list(dict.fromkeys(out))
 
 
-def run_spec(spec: RunSpec) -> dict:
+def run_spec(spec: RunSpec, seeds=None) -> dict:
     """Run one spec (in a worker) and return its record; a failure returns a ``failed``
-    record carrying the error instead of raising."""
+    record carrying the error instead of raising.  ``seeds``: admittances known for the
+    task (``[{"source", "admittance"}]``), recorded in the record."""
     from .run import git_revision, optimize
     git_revision()
     t = time.perf_counter()
     try:
         task = spec.task()
         return optimize(task, spec.objective, two_point=spec.two_point, seed=spec.seed,
-                        settings=spec.settings())
+                        settings=spec.settings(), seeds=seeds)
     except Exception as exc:   # recorded, and the sweep goes on
         return _failed_record(spec, exc, time.perf_counter() - t)
 
@@ -237,26 +239,34 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
             os.environ[var] = "1"          # workers inherit it: thread-count-free results
         executor = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
                                        mp_context=mp.get_context("spawn"))
+    index = _index(specs)
     try:
-        pending = {executor.submit(run_spec, s): s for s in todo}
-        while pending:
-            finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-            for f in finished:
-                s = pending.pop(f)
-                try:
-                    rec = f.result()
-                except Exception as exc:        # the worker itself died
-                    rec = _failed_record(s, exc, 0.0)
-                write_record(rec, record_path(s, data_dir))
-                if rec["result"]["status"] == "failed":
-                    counts["failed"] += 1
-                    log(f"failed: {s.label()}: {rec['result']['error']}")
-                else:
-                    counts["done"] += 1
-                if bar is not None:
-                    bar.update(1)
-                post()
-                note()
+        # phase 1: the velocity runs; phase 2: the friction baseline, seeded with every
+        # velocity admittance of its task and its neighbours (all of phase 1 is written
+        # first, so the seeds do not depend on the executor's order)
+        for phase in ("velocity", "friction"):
+            batch = [s for s in todo if s.objective == phase]
+            seeds = {s: (friction_seeds(s, index, data_dir) if phase == "friction" else None)
+                     for s in batch}
+            pending = {executor.submit(run_spec, s, seeds[s]): s for s in batch}
+            while pending:
+                finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                for f in finished:
+                    s = pending.pop(f)
+                    try:
+                        rec = f.result()
+                    except Exception as exc:        # the worker itself died
+                        rec = _failed_record(s, exc, 0.0)
+                    write_record(rec, record_path(s, data_dir))
+                    if rec["result"]["status"] == "failed":
+                        counts["failed"] += 1
+                        log(f"failed: {s.label()}: {rec['result']['error']}")
+                    else:
+                        counts["done"] += 1
+                    if bar is not None:
+                        bar.update(1)
+                    post()
+                    note()
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
@@ -264,6 +274,163 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
             bar.close()
     write_summary(specs, data_dir)
     return counts
+
+
+def _index(specs) -> dict:
+    return {(s.shape, s.ar, s.mu, s.objective, s.two_point): s for s in specs}
+
+
+def _load(spec, data_dir):
+    p = record_path(spec, data_dir)
+    if not p.exists():
+        return None
+    try:
+        return read_record(p)
+    except RecordError:
+        return None
+
+
+def friction_seeds(spec: RunSpec, index: dict, data_dir=DATA_DIR) -> list:
+    """Every velocity admittance known for a friction run's task: the velocity runs of
+    its AR at each μ and of the neighbouring ARs (± 0.2, ± 0.4)."""
+    out = []
+    for k, s in sorted(index.items(), key=lambda kv: (kv[0][1], kv[0][2])):
+        if (k[0] == spec.shape and k[3] == "velocity" and k[4] == spec.two_point
+                and abs(k[1] - spec.ar) <= 0.4 + 1e-9):
+            rec = _load(s, data_dir)
+            if rec is not None and rec["result"]["status"] != "failed":
+                out.append({"source": f"velocity:{s.shape}:{s.ar:g}:{s.mu:g}",
+                            "admittance": rec["result"]["admittance"]})
+    return out
+
+
+def _check_job(spec, rec, seeds, rtol):
+    from .continuation import beaten_by
+    return [s for s, _ in beaten_by(rec, seeds, rtol=rtol)]
+
+
+def _value(rec):
+    """What a run optimises, as a number to minimise."""
+    r = rec["result"]
+    if r["status"] != "optimal":
+        return math.inf
+    return -r["mu_max"] if rec["objective"] == "friction" else r["vm_worst"]
+
+
+def _map(executor, fn, args, bar_desc=None, show=False):
+    """Results of fn(*a) for every a in args, in order, on the executor."""
+    futs = [executor.submit(fn, *a) for a in args]
+    bar = None
+    if show and futs:
+        from tqdm import tqdm
+        bar = tqdm(total=len(futs), desc=bar_desc, unit="run", file=sys.stderr)
+    out = []
+    for f in futs:
+        out.append(f.result())
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return out
+
+
+def check_neighbours(specs, data_dir=DATA_DIR, *, executor=None, workers=None,
+                     rtol: float = 0.005, progress=None):
+    """Runs beaten by more than ``rtol`` by a neighbour's or the other objective's
+    admittance evaluated on their own task: [(spec, beating seeds)]."""
+    from .continuation import neighbour_seeds
+    index = _index(specs)
+    jobs = []
+    for s in specs:
+        rec = _load(s, data_dir)
+        if rec is None or rec["result"]["status"] == "failed":
+            continue
+        seeds = neighbour_seeds(s, index, lambda x: _load(x, data_dir))
+        if seeds:
+            jobs.append((s, rec, seeds, rtol))
+    with _executor(executor, workers) as ex:
+        res = _map(ex, _check_job, jobs, "check", sys.stderr.isatty() if progress is None else progress)
+    return [(j[0], r) for j, r in zip(jobs, res) if r]
+
+
+class _executor:
+    def __init__(self, executor, workers):
+        self.ex, self.workers, self.own = executor, workers, executor is None
+
+    def __enter__(self):
+        if self.own:
+            import multiprocessing as mp
+            for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+                os.environ[var] = "1"
+            self.ex = ProcessPoolExecutor(max_workers=self.workers or os.cpu_count() or 1,
+                                          mp_context=mp.get_context("spawn"))
+        return self.ex
+
+    def __exit__(self, *exc):
+        if self.own:
+            self.ex.shutdown(wait=True, cancel_futures=True)
+
+
+def refine_pass(specs, data_dir=DATA_DIR, *, executor=None, workers=None, max_passes=4,
+                log=None, progress=None) -> dict:
+    """Re-optimise every run that a neighbour's or the other objective's admittance beats
+    on its own task, seeded with those admittances and its own, until no run is beaten
+    (at most ``max_passes``).  A new record replaces the old only when it is better.
+    Returns {"passes", "checked", "beaten", "improved", "gains": [relative gains]}."""
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    specs = list(dict.fromkeys(specs))
+    report = {"passes": 0, "checked": 0, "beaten": 0, "improved": 0, "gains": []}
+    for n in range(max_passes):
+        beaten = check_neighbours(specs, data_dir, executor=executor, workers=workers,
+                                  rtol=1e-6, progress=progress)
+        report["passes"] = n + 1
+        report["beaten"] += len(beaten)
+        log(f"refine pass {n + 1}: {len(beaten)} runs beaten by a neighbour")
+        if not beaten:
+            break
+        jobs = []
+        for s, seeds in beaten:
+            own = _load(s, data_dir)
+            mine = {"source": "self", "admittance": own["result"]["admittance"]}
+            jobs.append((s, list(seeds) + [mine]))
+        with _executor(executor, workers) as ex:
+            recs = _map(ex, run_spec, jobs, f"refine {n + 1}",
+                        sys.stderr.isatty() if progress is None else progress)
+        improved = 0
+        for (s, _), rec in zip(jobs, recs):
+            old = _load(s, data_dir)
+            if rec["result"]["status"] != "failed" and _value(rec) < _value(old) - 1e-12:
+                gain = ((_value(old) - _value(rec)) / abs(_value(old))
+                        if math.isfinite(_value(old)) and _value(old) else math.inf)
+                report["gains"].append(gain)
+                rec.setdefault("provenance", {})["refined"] = {"pass": n + 1,
+                                                               "previous": _value(old)}
+                write_record(rec, record_path(s, data_dir))
+                improved += 1
+        report["improved"] += improved
+        if not improved:
+            break
+    write_summary(specs, data_dir)
+    return report
+
+
+def scan_records(specs, data_dir=DATA_DIR, *, executor=None, workers=None, stride=1,
+                 factor=10, progress=None):
+    """:func:`admlib.continuation.scan_record` on every ``stride``-th optimal record."""
+    from .continuation import scan_record
+    jobs = []
+    for s in specs[::stride]:
+        rec = _load(s, data_dir)
+        if rec is not None and rec["result"]["status"] == "optimal":
+            jobs.append((rec, factor))
+    with _executor(executor, workers) as ex:
+        res = _map(ex, _scan_job, jobs, "scan", sys.stderr.isatty() if progress is None else progress)
+    return [(j[0], r) for j, r in zip(jobs, res)]
+
+
+def _scan_job(rec, factor):
+    from .continuation import scan_record
+    return scan_record(rec, factor=factor)
 
 
 SUMMARY_FIELDS = ["shape", "aspect_ratio", "mu", "objective", "variant", "seed", "status",
@@ -361,10 +528,39 @@ def cmd_sweep(a) -> int:
 
 
 def _sweep_cli(a, specs) -> int:
-    """Run specs on the executor the arguments ask for; exit 1 if any run failed."""
+    """Run specs on the executor the arguments ask for; exit 1 if any run failed.  With
+    ``--check-neighbours`` or ``--scan`` only check the cached records; with ``--refine``
+    run the continuation pass after the sweep."""
     ex, client = _executor_for(a)
     try:
+        if getattr(a, "check_neighbours", False):
+            beaten = check_neighbours(specs, a.data_dir, executor=ex, workers=a.workers)
+            for s, seeds in beaten:
+                print(f"beaten: {s.label()} by {', '.join(x['source'] for x in seeds)}")
+            print(f"{len(beaten)} runs beaten by more than 0.5 % by a neighbour's or the "
+                  f"other objective's admittance")
+            return 0
+        if getattr(a, "scan", False):
+            res = scan_records(specs, a.data_dir, executor=ex, workers=a.workers,
+                               stride=a.stride)
+            n_cfg = sum(r["configurations"] for _, r in res)
+            n_bad = sum(r["not_guided"] for _, r in res)
+            for rec, r in res:
+                if r["not_guided"]:
+                    t = rec["task"]
+                    print(f"not force-guided: {t['shape']} AR {t['aspect_ratio']:g} μ "
+                          f"{t['mu']:g} {rec['objective']}: {r['not_guided']} "
+                          f"configurations, worst {r['worst']}")
+            print(f"scan: {len(res)} optimal records, {n_cfg} configurations, {n_bad} not "
+                  f"force-guided")
+            return 0
         c = run_sweep(specs, a.data_dir, executor=ex, workers=a.workers)
+        if getattr(a, "refine", False):
+            r = refine_pass(specs, a.data_dir, executor=ex, workers=a.workers)
+            g = sorted(r["gains"])
+            print(f"refine: {r['passes']} passes, {r['beaten']} beaten, {r['improved']} "
+                  f"improved" + (f", gain median {100 * g[len(g) // 2]:.2f} %, max "
+                                 f"{100 * g[-1]:.2f} %" if g else ""), file=sys.stderr)
     finally:
         if client is not None:
             client.close()
@@ -389,13 +585,25 @@ def add_commands(sub):
     s.add_argument("--workers", type=int, default=None)
     s.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:8786)")
     s.add_argument("--data-dir", default=str(DATA_DIR))
+    _checks(s)
     s.set_defaults(fn=cmd_sweep)
     r = sub.add_parser("runs", help="refresh the thesis's full data set (1,800 runs)")
     r.add_argument("--seed", type=int, default=1)
     r.add_argument("--workers", type=int, default=None)
     r.add_argument("--scheduler", default=None)
     r.add_argument("--data-dir", default=str(DATA_DIR))
+    _checks(r)
     r.set_defaults(fn=cmd_runs)
+
+
+def _checks(p):
+    p.add_argument("--refine", action="store_true",
+                   help="after the sweep, re-optimise runs a neighbour's admittance beats")
+    p.add_argument("--check-neighbours", action="store_true",
+                   help="only count the cached runs beaten by a neighbour by more than 0.5 %%")
+    p.add_argument("--scan", action="store_true",
+                   help="only scan the optimal cached records at 10x resolution, 8 friction steps")
+    p.add_argument("--stride", type=int, default=1, help="with --scan: every N-th run")
 
 
 def argparse_suppress():
