@@ -136,13 +136,28 @@ def test_vm_is_given_for_velocity_use_only(rec):
 def test_extra_fields_are_allowed_where_the_record_grows(rec):
     """Optional fields may be added to result, options, certification and provenance (and
     at the top level) without a new schema version."""
-    ok = _with(rec, ("result", "chosen_by"), "minimax")
-    ok["provenance"]["stop_reason"] = "gap below 1%"
-    ok["certification"]["method"] = "grid"
+    ok = _with(rec, ("result", "chosen_by"), "symmetric")
+    ok["result"]["mu_max_method"] = {"source": "local"}
+    ok["result"]["a_field_of_tomorrow"] = [1, "two"]
     ok["options"]["anything"] = {"nested": [1, 2]}
-    ok["result"]["mu_max_method"] = "bisection"
+    ok["certification"]["method"] = "adaptive-sign-refinement/1"
+    ok["certification"]["another"] = None
+    ok["provenance"]["stop_reason"] = "lower_bound"
+    ok["provenance"]["host"] = "node-3"
     ok["rollout"] = {"steps": 3}
     assert check_record(ok) is ok
+
+
+@pytest.mark.parametrize("path,value,msg", [
+    (("result", "chosen_by"), 1, "record result.chosen_by must be of type string"),
+    (("result", "seeds"), [{"source": "x"}], "record result.seeds[0].admittance is missing"),
+    (("certification", "incomplete_states"), ["E3"], "record certification.incomplete_states[0] 'E3'"),
+    (("provenance", "stop_reason"), None, "record provenance.stop_reason must be of type string, got null"),
+])
+def test_optional_fields_are_typed_when_present(rec, path, value, msg):
+    with pytest.raises(RecordError) as e:
+        check_record(_with(rec, path, value))
+    assert str(e.value).startswith(msg)
 
 
 def test_a_failed_record_is_valid_and_a_broken_one_is_not(rec):
