@@ -1,8 +1,8 @@
 """admlib: admittance selection for force-guided assembly with optimal motion.
 
 A Python reimplementation of Rodriguez Anton (2013), *Admittance Selection for
-Force-Guided Assembly with Optimal Motion*.  The mathematics is fixed by THEORY.md;
-modules follow the thesis's concepts:
+Force-Guided Assembly with Optimal Motion*.  The mathematics is fixed by docs/theory.md
+(its section numbers are given below); modules follow the thesis's concepts:
 
 - :mod:`admlib.geometry` — tasks, pegs, holes, bounds, penetration (§2–§3)
 - :mod:`admlib.screws` — twists, wrenches, the admittance and compliance centre (§1, §9)

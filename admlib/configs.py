@@ -1,4 +1,4 @@
-"""Contact-state IDs and configuration sets (THEORY §4).
+"""Contact-state IDs and configuration sets (docs/theory.md §4).
 
 A state ID names its features in thesis numbering: ``V4-E2`` is fixed vertex 4 on peg
 edge 2, ``E3-V3`` is fixed edge 3 on peg vertex 3, and a two-point state joins two
@@ -115,7 +115,7 @@ def _line(task: Task, c: Contact, theta):
 
 
 def single_config(task: Task, state_id: str, delta, theta) -> np.ndarray:
-    """The configuration q = (x, y, θ) of a single-point state at (δ, θ) (THEORY §4).
+    """The configuration q = (x, y, θ) of a single-point state at (δ, θ) (docs/theory.md §4).
 
     >>> from admlib.geometry import rect_task
     >>> single_config(rect_task(6), "V4-E2", 0.0, 0.0).tolist()   # V2 at the left mouth

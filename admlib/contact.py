@@ -1,4 +1,4 @@
-"""Contact states, their feasible sets and the extremal configurations (THEORY §4, §8).
+"""Contact states, their feasible sets and the extremal configurations (docs/theory.md §4, §8).
 
 Thesis §2.2 (contact identification), §2.3.1 (extremals for constraint generation,
 the 13-piece ``DP_constant`` decomposition of V-E states), §2.3.2 (extremals for
@@ -63,7 +63,7 @@ _SUB = 2            # interior δ samples per piece
 # ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ContactState:
-    """A feasible contact state and its feasible set (THEORY §4, §8).
+    """A feasible contact state and its feasible set (docs/theory.md §4, §8).
 
     ``delta``: one (min, max) pair per contact; ``theta``: (min, max) over the
     feasible set.  Single states carry ``pieces``: the 13 equal δ-pieces of
@@ -633,7 +633,7 @@ def enumerate_states(task: Task, two_point: bool = True) -> list[ContactState]:
 
 
 # ----------------------------------------------------------------------------
-# Extremal sets (THEORY §8)
+# Extremal sets (docs/theory.md §8)
 # ----------------------------------------------------------------------------
 def _dedupe(ids, q, uses=None):
     seen, keep = set(), []
@@ -665,7 +665,7 @@ def _config(task, s: ContactState, delta, theta):
 
 
 def constraint_extremals(task: Task, states) -> ConfigSet:
-    """Constraint extremals (thesis §2.3.1, THEORY §8): Vi-Ej states give the 4 corners of
+    """Constraint extremals (thesis §2.3.1, docs/theory.md §8): Vi-Ej states give the 4 corners of
     each of their 13 δ-pieces' (δ, θ) boxes; Ei-Vj states the 4 corners of the whole box;
     two-point states the ends of each arc and 12 interior points (13 equal pieces).
     Corners may penetrate; that is intended (conservative)."""
@@ -691,7 +691,7 @@ def constraint_extremals(task: Task, states) -> ConfigSet:
 
 
 def velocity_extremals(task: Task, states) -> ConfigSet:
-    """Velocity extremals (thesis §2.3.2, THEORY §8): the smallest and largest feasible θ
+    """Velocity extremals (thesis §2.3.2, docs/theory.md §8): the smallest and largest feasible θ
     at δmin and at δmax of each single state, and the ends of each two-point arc; all
     non-penetrating; assembled ones (y within 1e-9 of y_s) are dropped."""
     ids, qs = [], []
@@ -712,7 +712,7 @@ def velocity_extremals(task: Task, states) -> ConfigSet:
 
 def certification_grid(task: Task, states, n_delta: int = 41, n_theta: int = 21,
                        n_two: int = 81) -> ConfigSet:
-    """Dense feasible configurations (THEORY §8, certification): n_delta δ rows per
+    """Dense feasible configurations (docs/theory.md §8, certification): n_delta δ rows per
     single state, each with n_theta θ over that row's feasible θ range; n_two θ per
     two-point arc.  Only feasible points are kept."""
     if n_delta < 2 or n_theta < 2 or n_two < 2:
@@ -802,8 +802,9 @@ def states_main(argv: list[str]) -> int:
     V4-E2 ...
     0
     """
-    ap = argparse.ArgumentParser(prog="python -m admlib states",
-                                 description="Contact states and extremals (THEORY §4, §8).")
+    ap = argparse.ArgumentParser(
+        prog="python -m admlib states",
+        description="Contact states and extremals (docs/theory.md §4, §8).")
     ap.add_argument("--shape", choices=SHAPES, required=True)
     ap.add_argument("--ar", type=float, required=True, help="aspect ratio L/W")
     ap.add_argument("--mu", type=float, default=0.3)

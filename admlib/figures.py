@@ -224,7 +224,7 @@ def save(fig, stem: str, figures_dir=FIGURES_DIR, *, check: bool = True) -> list
 # The cached runs
 # ----------------------------------------------------------------------------
 def shape_specs(shape: str):
-    """The thesis set (THEORY §11) of one shape."""
+    """The thesis set (docs/theory.md §11) of one shape."""
     from .sweep import thesis_specs
     if shape not in SHAPES:
         raise ValueError(f"shape must be one of {SHAPES}, got {shape!r}")
@@ -1467,7 +1467,7 @@ def surface_summary(sds) -> str:
 
 
 # ----------------------------------------------------------------------------
-# Comparison with THEORY §12
+# Comparison with docs/theory.md §12
 # ----------------------------------------------------------------------------
 THESIS = {
     "rect": {"plateau": {0.3: "0.55", 0.5: "0.60 (0.65 in fig A.5)", 0.7: "0.75"},
@@ -1531,7 +1531,7 @@ def _binds(runs: Runs, mu: float):
 
 
 def comparison(runs: Runs) -> dict:
-    """Numbers of this data set for the THEORY §12 comparison: plateaus, dominating states,
+    """Numbers of this data set for the docs/theory.md §12 comparison: plateaus, dominating states,
     discontinuities, components, optimality gap, certification, velocity vs friction."""
     s = runs.shape
     out = {}
@@ -1581,7 +1581,8 @@ def comparison(runs: Runs) -> dict:
 
 @_tolerant
 def comparison_markdown(runs: Runs) -> str:
-    """The side-by-side table: the thesis's findings (THEORY §12, quoted) and this data set's."""
+    """The side-by-side table: the thesis's findings (docs/theory.md §12, quoted) and this
+    data set's."""
     s = runs.shape
     th = THESIS[s]
     c = comparison(runs)
@@ -1602,7 +1603,7 @@ def comparison_markdown(runs: Runs) -> str:
              ("optimality gap Vm − LB < 1e-6", "— (no bound)", f"{c['gap<1e-6']} runs (median {c['gap median']})"),
              ("status optimal (force-guided, certified)", "—", f"{c['optimal']} runs; "
                                                                f"certification violations in {c['cert violations']}")]
-    lines = ["| quantity | thesis (THEORY §12) | this data set |", "| --- | --- | --- |"]
+    lines = ["| quantity | thesis (docs/theory.md §12) | this data set |", "| --- | --- | --- |"]
     lines += [f"| {a} | {b} | {d} |" for a, b, d in rows]
     return "\n".join(lines)
 
@@ -1617,7 +1618,7 @@ THESIS_STATES = {
 
 
 def states_markdown() -> str:
-    """The thesis's contact-state lists (THEORY §4) against our exact enumeration, and the
+    """The thesis's contact-state lists (docs/theory.md §4) against our exact enumeration, and the
     AR where two-point states first appear for the rectangular peg."""
     from .contact import analyse
     lines = ["| task | thesis's states | our enumeration |", "| --- | --- | --- |"]

@@ -1,4 +1,4 @@
-"""Task geometry: pegs, fixed parts, bounds and penetration (THEORY §2–§3).
+"""Task geometry: pegs, fixed parts, bounds and penetration (docs/theory.md §2–§3).
 
 Lengths are in peg widths (W = 1).  The peg polygon is given in the body frame
 (origin at the peg's top-centre, y up the peg axis), counter-clockwise, in the
@@ -32,13 +32,13 @@ SHAPES = ("rect", "tri", "stake")
 THETA_BOUND = math.pi / 36          # 5 degrees (thesis §3.1)
 X_TIP_BOUND = 1.87                  # tip lateral misalignment (thesis §3.1)
 Y_TIP_BOUND = 24.5                  # tip height above its assembled height
-CHAMFER_HALF_WIDTH = 2.5            # THEORY §2 convention
+CHAMFER_HALF_WIDTH = 2.5            # docs/theory.md §2 convention
 STAKE_TIP = 3.0                     # l/W = 3 (thesis §5.1)
-MARGIN_MIN = 0.01                   # THEORY §6 default m_min
+MARGIN_MIN = 0.01                   # docs/theory.md §6 default m_min
 
 
 class TaskError(ValueError):
-    """A task, peg, fixed part or bound that breaks a rule of THEORY §2–§3."""
+    """A task, peg, fixed part or bound that breaks a rule of docs/theory.md §2–§3."""
 
 
 def _finite(name: str, value) -> float:
@@ -70,7 +70,7 @@ def _interval(name: str, value, symmetric: bool) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class Bounds:
-    """Robot misalignment bounds on the peg's tip point T (THEORY §3).
+    """Robot misalignment bounds on the peg's tip point T (docs/theory.md §3).
 
     ``x_tip``: world x of T; ``y_tip``: height of T above its assembled height;
     ``theta``: peg rotation (rad).  Each is a (lo, hi) pair.  A scalar means ±v for
@@ -289,7 +289,7 @@ def triangulate(poly) -> np.ndarray:
 # ----------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class Task:
-    """A planar peg-in-hole task (THEORY §2–§3, RUN_RECORD ``task``).
+    """A planar peg-in-hole task (docs/theory.md §2–§3; ``task`` in docs/run-record.md).
 
     Build one with :func:`rect_task`, :func:`tri_task`, :func:`stake_task`,
     :func:`make_task` or, for your own parts, :func:`custom_task`.
@@ -371,7 +371,7 @@ class Task:
         return Task(**d)
 
     def to_json(self) -> dict:
-        """The RUN_RECORD ``task`` object."""
+        """The run record's ``task`` object (docs/run-record.md)."""
         return {
             "shape": self.shape, "aspect_ratio": self.aspect_ratio,
             "clearance": self.clearance, "chamfer_half_width": self.chamfer_half_width,

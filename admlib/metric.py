@@ -1,4 +1,4 @@
-"""The ideal motion and the velocity metric Vm (THEORY §7; thesis §2.4, eq. 2.2).
+"""The ideal motion and the velocity metric Vm (docs/theory.md §7; thesis §2.4, eq. 2.2).
 
 Vm(t, t_i) is the mean, over the peg's area, of the speed of the difference motion
 t − t_i.  It is computed exactly: |Δω|·r̄(c), with r̄ the mean distance from the instant
@@ -49,7 +49,7 @@ def second_moments(poly) -> np.ndarray:
 
 
 def mean_distance(poly, c) -> np.ndarray:
-    """r̄(c): the mean distance from point(s) c to the polygon's area (THEORY §7).
+    """r̄(c): the mean distance from point(s) c to the polygon's area (docs/theory.md §7).
 
     Exact by fan decomposition: for each edge P1→P2 of the counter-clockwise polygon,
     with h the signed distance of c from the edge line (positive on the left),
@@ -123,7 +123,8 @@ def velocity_metric(t, ti, poly, *, moments=None) -> np.ndarray:
 
 
 def ideal_twist(task_or_peg, q) -> np.ndarray:
-    """The ideal twist t_i(q) in the body frame, at the body origin (THEORY §7, thesis §2.4.1).
+    """The ideal twist t_i(q) in the body frame, at the body origin (docs/theory.md §7;
+    thesis §2.4.1).
 
     The centroid moves straight to its assembled place G* at the nominal speed while the
     peg turns home: v_G = (G* − G)/τ, ω = −θ/τ, τ = |G* − G|.
@@ -150,7 +151,8 @@ def ideal_twist(task_or_peg, q) -> np.ndarray:
 
 
 def rms_misalignment(task: Task, q) -> np.ndarray:
-    """√e, the RMS particle misalignment (THEORY §6): e = |G − G*|² + 2(1 − cos θ)·ρ².
+    """√e, the RMS particle misalignment (docs/theory.md §6):
+    e = |G − G*|² + 2(1 − cos θ)·ρ².
 
     >>> from admlib.geometry import rect_task
     >>> float(rms_misalignment(rect_task(6), [0.3, 0.4, 0.0]))

@@ -1,4 +1,4 @@
-"""The control law, friction and the contact-maintaining motion (THEORY §5).
+"""The control law, friction and the contact-maintaining motion (docs/theory.md §5).
 
 t = t0 + A·W·φ (thesis eq. 1.2).  Every function is vectorised: admittances come as
 (C, 3, 3), configurations as K rows of contact wrenches, and results are (C, K, ...).
@@ -52,7 +52,7 @@ def contact_wrenches(points, normals):
     """Normal and tangent wrenches of contacts at body points with body-frame normals.
 
     ``points``, ``normals``: (..., 2) → ``wn``, ``wt``: (..., 3).  The tangent is the
-    normal rotated +90° (THEORY §4).
+    normal rotated +90° (docs/theory.md §4).
 
     >>> wn, wt = contact_wrenches([0.5, -1.0], [-1.0, 0.0])
     >>> wn.tolist(), wt.tolist()
@@ -250,7 +250,7 @@ def resolve_corners(A, wn, wt, nc, t0, mu) -> Motion:
 
 
 def resolve_motion(A, wn, wt, nc, t0, mu) -> Motion:
-    """Resolve the motion of every configuration under every admittance (THEORY §5).
+    """Resolve the motion of every configuration under every admittance (docs/theory.md §5).
 
     ``A`` (C, 3, 3) or (3, 3); ``wn``, ``wt`` (K, 2, 3) (or (K, 3) for single contacts);
     ``nc`` (K,); ``t0`` (3,); ``mu``: friction per contact, scalar, (K,) or (K, 2).
@@ -276,7 +276,7 @@ def resolve_motion(A, wn, wt, nc, t0, mu) -> Motion:
 
 
 def friction_corners(mu: float, nc):
-    """The friction corners μ' ∈ {0, μ} per contact (THEORY §5): a list of (K, 2) arrays.
+    """The friction corners μ' ∈ {0, μ} per contact (docs/theory.md §5): a list of (K, 2) arrays.
 
     One contact gives 2 corners; two contacts give 4.  All configurations share the list
     of 4 corners; for one-contact rows the duplicates are harmless.

@@ -1,4 +1,4 @@
-"""Error reduction: the per-vertex margin and force guidance (THEORY §6).
+"""Error reduction: the per-vertex margin and force guidance (docs/theory.md §6).
 
 Wiemer's criterion (thesis §1.2): every peg vertex must move toward its own assembled
 position.  The margin m of a motion is the slowest rate, in units of the nominal speed,
@@ -36,7 +36,7 @@ def vertex_velocities(peg, q, t) -> np.ndarray:
 
 
 def margin_matrix(peg, q) -> tuple[np.ndarray, np.ndarray]:
-    """Rows E_k with rate_k = −E_k·t for body twists t (THEORY §6), and a home mask.
+    """Rows E_k with rate_k = −E_k·t for body twists t (docs/theory.md §6), and a home mask.
 
     rate_k = −(r_k − r_k*)·R(θ)(v + ω × p_k)/|r_k − r_k*| = −e_k·(v + ω × p_k), with
     e_k = R(θ)ᵀ(r_k − r_k*)/|r_k − r_k*|, so E_k = (e_x, e_y, e_y·x_k − e_x·y_k).
@@ -54,7 +54,7 @@ def margin_matrix(peg, q) -> tuple[np.ndarray, np.ndarray]:
 
 
 def margin(peg, q, t, *, matrix=None) -> np.ndarray:
-    """m = min over vertices k of −(r_k − r_k*)·v_k / |r_k − r_k*| (THEORY §6).
+    """m = min over vertices k of −(r_k − r_k*)·v_k / |r_k − r_k*| (docs/theory.md §6).
 
     ``q`` (K, 3) and ``t`` (C, K, 3) (or any broadcastable leading axes) → m (C, K).
     Vertices within 1e-9 of home are skipped; with every vertex home, m = +inf.

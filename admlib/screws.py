@@ -1,4 +1,4 @@
-"""Planar screws: twists, wrenches, their transforms, and the admittance (THEORY §1, §9).
+"""Planar screws: twists, wrenches, their transforms, and the admittance (docs/theory.md §1, §9).
 
 Twists t = (vx, vy, ω) and wrenches w = (fx, fy, τ) are body-frame 3-vectors referred
 to a body point (by default the body origin, the peg's top-centre).  The pairing w·t is
@@ -104,7 +104,7 @@ def twist_to_body(t, theta):
 
 
 # ----------------------------------------------------------------------------
-# The admittance (THEORY §9)
+# The admittance (docs/theory.md §9)
 # ----------------------------------------------------------------------------
 def admittance_from_params(p):
     """A = L·Lᵀ with L lower triangular, L11 = 1, and log-diagonals.

@@ -3,7 +3,7 @@
 Issue 2's target: under 0.2 s (median of repeats) on the project's 2-core machine.
 
 The configuration set is rect AR 6: random (δ, θ) on each of the six single-point
-states of THEORY §4, plus the two-point states V4-E2 E6-V4 and V7-E4 E4-V3 on their
+states of docs/theory.md §4, plus the two-point states V4-E2 E6-V4 and V7-E4 E4-V3 on their
 feasible θ ranges (about 10% of rows).  The 30 admittances come from random Cholesky
 parameters.  One evaluation is
 

@@ -1,4 +1,4 @@
-"""Contact states, feasible sets and extremals (THEORY §4, §8; issue 3)."""
+"""Contact states, feasible sets and extremals (docs/theory.md §4, §8; issue 3)."""
 import json
 import math
 
@@ -25,7 +25,7 @@ def analysis(request):
 
 
 # ---------------------------------------------------------------------------
-# The thesis's lists (THEORY §4 test cases)
+# The thesis's lists (docs/theory.md §4 test cases)
 # ---------------------------------------------------------------------------
 def test_rect_ar6_states_exactly():
     assert C.analyse(TASKS["rect"]).ids == RECT6

@@ -1,4 +1,4 @@
-"""Task geometry (THEORY §2–§3): builders, validation, penetration and area moments."""
+"""Task geometry (docs/theory.md §2–§3): builders, validation, penetration and area moments."""
 from __future__ import annotations
 
 import math
@@ -14,11 +14,11 @@ from admlib.geometry import (Bounds, TaskError, custom_task, make_task, peg_worl
                              polygon_area, polygon_centroid, rect_task, stake_task, tri_task)
 from conftest import integrate, quad_area
 
-B = 2.5                                   # THEORY §2: chamfer half-width
+B = 2.5                                   # docs/theory.md §2: chamfer half-width
 
 
 def _fixed(L, a, hole):
-    """The fixed part exactly as THEORY §2 lists it."""
+    """The fixed part exactly as docs/theory.md §2 lists it."""
     h = B - a
     return [(-B - 1, -L - 1), (-B - 1, h), (-B, h), (-a, 0.0), *hole,
             (a, 0.0), (B, h), (B + 1, h), (B + 1, -L - 1)]
@@ -29,7 +29,7 @@ def _exact(got, want):
 
 
 # ---------------------------------------------------------------------------
-# Builders reproduce THEORY §2 vertex lists
+# Builders reproduce docs/theory.md §2 vertex lists
 # ---------------------------------------------------------------------------
 @pytest.mark.parametrize("L", [0.2, 1.2, 6.0, 12.0, 20.0])
 def test_rect_vertices(L):

@@ -1,4 +1,4 @@
-"""The velocity metric, mean distance, ideal twist and RMS misalignment (THEORY §6–§7),
+"""The velocity metric, mean distance, ideal twist and RMS misalignment (docs/theory.md §6–§7),
 checked against direct quadrature of their defining integrals (see conftest.py)."""
 from __future__ import annotations
 

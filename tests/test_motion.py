@@ -1,4 +1,4 @@
-"""The contact-maintaining motion (THEORY §5) against an independent scalar reference,
+"""The contact-maintaining motion (docs/theory.md §5) against an independent scalar reference,
 physical identities and the frictionless LCP's unique solution (by NNLS)."""
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ NAMES = {"free": MODE_FREE, "one": MODE_ONE, "two": MODE_TWO, "both": MODE_BOTH}
 
 
 # ---------------------------------------------------------------------------
-# A scalar reference, written from THEORY §5 (one configuration, one A, plain loops)
+# A scalar reference, written from docs/theory.md §5 (one configuration, one A, plain loops)
 # ---------------------------------------------------------------------------
 def _signs(wt, t0, mu):
     """Friction signs to try: s = −sign(w_t·t0), both at a tie; one (irrelevant) if μ' = 0."""
@@ -266,7 +266,7 @@ def test_friction_corners():
 
 @pytest.mark.parametrize("nc", [1, 2])
 def test_corners_are_exact_for_the_friction_range(nc):
-    """THEORY §5: valid at every corner μ' ∈ {0, μ} ⇒ valid for every μ' ∈ [0, μ]
+    """docs/theory.md §5: valid at every corner μ' ∈ {0, μ} ⇒ valid for every μ' ∈ [0, μ]
     (checked here on a 7-point grid per contact)."""
     rng = np.random.default_rng(36 + nc)
     C, K, mu = 8, 1200, 0.6

@@ -1,4 +1,4 @@
-"""Error reduction (THEORY §6): the margin against finite differences of a rigid motion."""
+"""Error reduction (docs/theory.md §6): the margin against finite differences of a rigid motion."""
 from __future__ import annotations
 
 import numpy as np
@@ -97,7 +97,7 @@ def test_vertex_at_home_is_skipped():
 
 
 def test_guaranteed_decrease_of_the_largest_misalignment():
-    """THEORY §6: with margin m, max_k |r_k − r_k*| falls at least at rate m."""
+    """docs/theory.md §6: with margin m, max_k |r_k − r_k*| falls at least at rate m."""
     rng = np.random.default_rng(42)
     peg = make_task("tri", 3.0).peg
     for q, t in zip(_random_q(rng, 50), rng.normal(size=(50, 3))):

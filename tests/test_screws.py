@@ -1,4 +1,4 @@
-"""Planar screws and the admittance (THEORY §1, §9): identities, not formulas."""
+"""Planar screws and the admittance (docs/theory.md §1, §9): identities, not formulas."""
 from __future__ import annotations
 
 import numpy as np
