@@ -143,3 +143,12 @@ def test_citation_file_names_the_thesis():
     assert thesis["authors"] == [{"family-names": "Rodriguez Anton", "given-names": "Fernando"}]
     assert thesis["year"] == 2013
     assert thesis["institution"]["name"] == "Marquette University"
+
+
+def test_documents_hold_no_control_characters():
+    """A stray tab or backspace (a "\\theta" or "\\bigl" written through an escaping
+    string) silently breaks the Markdown math."""
+    for d in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        text = d.read_text(encoding="utf-8")
+        bad = sorted({repr(c) for c in text if ord(c) < 32 and c != "\n"})
+        assert not bad, f"{d.relative_to(ROOT)}: {bad}"
