@@ -33,7 +33,7 @@ from .configs import ConfigSet
 from .geometry import Task
 from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
-from .select import constraint_margins
+from .reduction import constraint_margins
 
 __all__ = ["SCHEMA", "RecordError", "check_record", "check_task", "validator", "read_record",
            "write_record", "recompute", "task_key", "dumps"]

@@ -257,6 +257,16 @@ def test_cross_evaluation_at_lower_friction_keeps_guidance(rec):
         recompute(rec, -0.1)
 
 
+def test_records_do_not_import_the_optimiser():
+    """Checking and recomputing a record needs the core only (geometry → motion →
+    reduction → metric), not the selection."""
+    code = ("import sys, admlib.records; "
+            "print(sorted(m for m in sys.modules if m.startswith(('admlib.select', 'admlib.run'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
 def test_task_key_is_stable_and_discriminating():
     a = rect_task(3.0, 0.5).to_json()
     k1 = task_key(a, "velocity", {"seed": 1})
