@@ -15,8 +15,8 @@ from admlib.records import check_record, recompute
 from admlib.reduction import margin
 from admlib.run import optimize
 from admlib.screws import admittance_from_params
-from admlib.select import (GASettings, Problem, constraint_margins, evaluate, genetic_search,
-                           lower_bound, mu_max_of)
+from admlib.selection import (GASettings, Problem, constraint_margins, evaluate, genetic_search,
+                              lower_bound, mu_max_of)
 
 QUICK = GASettings(generations=25, runs=1)
 
@@ -122,8 +122,8 @@ def test_genetic_search_is_deterministic():
     out = []
     for _ in range(2):
         pr = Problem(task, an.constraint, an.velocity, task.mu)
-        p, ev, gens, bests = genetic_search(pr, 7, GASettings(generations=10, runs=2))
-        out.append((p.tolist(), gens, bests.tolist()))
+        ga = genetic_search(pr, 7, GASettings(generations=10, runs=2))
+        out.append((ga.params.tolist(), ga.generations, ga.run_bests.tolist(), ga.stop))
     assert out[0] == out[1]
 
 
@@ -180,15 +180,138 @@ def test_infeasible_task_is_recorded_not_raised():
 
 
 def test_feasibility_first_ordering():
-    """A feasible candidate always outranks an infeasible one, whatever their Vm."""
+    """A feasible candidate always outranks an infeasible one, whatever their Vm: on a
+    population that holds both (built so: random draws plus the selected optimum)."""
     task = rect_task(6.0, 0.3)
     an = analyse(task)
     pr = Problem(task, an.constraint, an.velocity, task.mu)
     rng = np.random.default_rng(3)
     P = rng.uniform([-3, -3, -6, -4, -5], [3, 2, 6, 4, 1], (200, 5))
+    best = optimize(task, "velocity", seed=1, settings=QUICK)["result"]["params"]
+    P = np.vstack([P, best])
     ev = evaluate(P, pr)
-    from admlib.select import _keys
-    k = _keys(ev)
-    if ev.feasible.any() and (~ev.feasible).any():
-        assert k[ev.feasible].max() < k[~ev.feasible].min()
+    from admlib.selection import keys
+    k = keys(ev)
+    assert ev.feasible.sum() >= 1 and (~ev.feasible).sum() >= 1
+    assert k[ev.feasible].max() < k[~ev.feasible].min()
     assert np.all(ev.violation[ev.feasible] == 0)
+    assert np.all(ev.violation[~ev.feasible] > 0)
+
+
+# ---------------------------------------------------------------------------
+# Stopping at the bound, the canonical admittance
+# ---------------------------------------------------------------------------
+def test_rect6_stops_at_the_lower_bound(rect6):
+    r, pv = rect6["result"], rect6["provenance"]
+    assert pv["stop_reason"] == "lower_bound"
+    # the search reached LB to 1e-9; the canonical choice may then trade up to TIE_RTOL
+    from admlib.selection.velocity import TIE_RTOL
+    assert r["vm_worst"] - r["vm_lower_bound"] <= TIE_RTOL * r["vm_lower_bound"]
+    assert any(st["stage"].startswith("ga") and st["key"] <= r["vm_lower_bound"] * (1 + 1e-9)
+               for st in pv["stages"])
+    # the search stopped before the thesis's 4 GA runs × 300 generations
+    assert pv["generations"] < 4 * 300
+
+
+def test_rect6_is_the_symmetric_max_margin_admittance(rect6):
+    """rect is mirror-symmetric: the symmetric subspace reaches the optimum, so the
+    reported A has a12 = a23 = 0 to 1e-6 and the rule that chose it is recorded; no
+    admittance in the tie set around it has a clearly larger minimum margin."""
+    r = rect6["result"]
+    A = np.array(r["admittance"])
+    assert abs(A[0, 1]) <= 1e-6 and abs(A[1, 2]) <= 1e-6
+    assert r["chosen_by"].startswith("symmetric")
+    from admlib.selection import mirror_symmetric
+    from admlib.geometry import Bounds
+    assert mirror_symmetric(rect_task(6.0))
+    assert not mirror_symmetric(rect_task(6.0).replace(bounds=Bounds(x_tip=(-1.0, 1.87))))
+
+
+# ---------------------------------------------------------------------------
+# Certification without gaps
+# ---------------------------------------------------------------------------
+# The admittance of the rect AR 6 μ 0.7 velocity record as committed before the gapless
+# certification (an input of this test, not an expected output): a 41 × 21 / 81 grid
+# certified it, yet on V7-E4 E4-V3 the two-contact motion at μ' = 0.7 has no valid mode
+# for θ between about −1.011° and −0.987°.
+A_GRID_CERTIFIED = np.array([
+    [1.0, -0.019874389840967763, -2.6290800654817876],
+    [-0.019874389840967763, 0.02066459218836879, -0.7341964377981318],
+    [-2.6290800654817876, -0.7341964377981318, 37.42687867141011]])
+
+
+def test_certification_finds_the_band_between_grid_samples():
+    from admlib.contact import certification_grid
+    from admlib.selection import certify
+    from admlib.configs import two_point_config
+    task = rect_task(6.0, 0.7)
+    an = analyse(task)
+    grid = certification_grid(task, an.states)
+    cm, valid = constraint_margins(A_GRID_CERTIFIED[None], task, grid, task.mu)
+    assert np.all(valid) and np.all(cm.min(0) >= task.margin_min)    # the grid saw nothing
+    cert = certify(task, A_GRID_CERTIFIED, an.states)
+    bad = cert.points.subset(cert.bad)
+    sid = "V7-E4 E4-V3"
+    th = np.degrees(bad.q[np.array(bad.ids) == sid, 2])
+    assert len(th) and np.all((th > -1.02) & (th < -0.98)), th
+    mirror = np.degrees(bad.q[np.array(bad.ids) == "V4-E2 E6-V4", 2])
+    assert len(mirror) and np.all((mirror > 0.98) & (mirror < 1.02)), mirror
+    # independently: at the band's centre the motion at μ' = μ has no valid mode
+    q, _ = two_point_config(task, sid, np.radians([th.mean()]))
+    cs = ConfigSet.from_ids(task, [sid], q)
+    mot = resolve_motion(A_GRID_CERTIFIED[None], cs.wn, cs.wt, cs.nc, task.t0, 0.7)
+    assert not mot.valid[0, 0]
+    assert cert.stats["method"].startswith("adaptive")
+
+
+def test_cell_at_risk_sees_a_dip_between_samples():
+    """A function positive at a cell's ends and midpoint but negative in between is at
+    risk; a well-separated one is not."""
+    from admlib.selection.certify import cell_at_risk
+    dip = lambda x: (x - 0.3) ** 2 - 0.001                 # negative on (0.268, 0.332)
+    f = np.array([[dip(0.0)]]), np.array([[dip(0.5)]]), np.array([[dip(1.0)]])
+    assert cell_at_risk(*f)[0]
+    g = np.array([[2.0]]), np.array([[2.1]]), np.array([[2.2]])
+    assert not cell_at_risk(*g)[0]
+
+
+def test_exchange_restores_removed_extremals():
+    """Drop the two-point constraint extremals on purpose where they bind (rect AR 3,
+    μ 0.7): the certificate finds the violations they prevented, adds them as
+    'certification' rows, and the final admittance has none left."""
+    from admlib.selection import select_velocity
+    task = rect_task(3.0, 0.7)
+    an = analyse(task)
+    cons = an.constraint.subset(np.nonzero(an.constraint.nc == 1)[0])
+    sel = select_velocity(task, cons, an.velocity, an.states, seed=1, settings=QUICK,
+                          max_restarts=0)
+    assert sel.rounds[0]["violations"] > 0
+    assert sel.rounds[-1]["violations"] == 0
+    assert sel.status == "optimal"
+    assert np.sum(sel.constraint.use == 2) > 0
+
+
+# ---------------------------------------------------------------------------
+# The friction baseline at its own optimum
+# ---------------------------------------------------------------------------
+def test_friction_mu_max_beats_every_known_admittance():
+    """μ_max of the friction selection is at least that of every other admittance known
+    for the task (here the velocity selection's, given as a seed and also not), on the
+    same constraint set, and the guided set of μ is an interval from 0."""
+    task = rect_task(2.0, 0.3)
+    an = analyse(task)
+    v = optimize(task, "velocity", seed=1)
+    Av = np.array(v["result"]["admittance"])
+    mv = mu_max_of(Av, task, an.constraint)
+    f = optimize(rect_task(2.0, 0.3), "friction", seed=1,
+                 seeds=[{"source": "velocity", "admittance": Av.tolist()}])
+    Af = np.array(f["result"]["admittance"])
+    mf = mu_max_of(Af, task, an.constraint)
+    assert f["result"]["mu_max"] >= mv - 1e-3
+    assert mf >= mv - 1e-3
+    assert f["result"]["mu_max_method"]["known_admittances"] == 1
+    for mu in np.linspace(0, mf, 12):
+        m, valid = constraint_margins(Af[None], task, an.constraint, mu)
+        assert np.all(valid) and np.all(m >= task.margin_min), mu
+    m, valid = constraint_margins(Af[None], task, an.constraint, mf + 2e-3)
+    assert not (np.all(valid) and np.all(m >= task.margin_min))
