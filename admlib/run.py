@@ -1,5 +1,5 @@
 """One optimisation, end to end: task → contact states → extremals → selection →
-certification → lower bound → run record (THEORY §4–§10, RUN_RECORD.md).
+certification → lower bound → run record (docs/theory.md §4–§10, docs/run-record.md).
 
 >>> from admlib.geometry import rect_task
 >>> rec = optimize(rect_task(6, 3.0), "velocity", seed=1, settings=GASettings(generations=3, runs=1))

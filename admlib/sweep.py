@@ -86,7 +86,7 @@ def record_path(spec: RunSpec, data_dir=DATA_DIR) -> Path:
 
 
 def thesis_specs(seed: int = 1) -> list[RunSpec]:
-    """The thesis's full data set (THEORY §11): 3 shapes × 100 AR × (velocity at μ 0.3,
+    """The thesis's full data set (docs/theory.md §11): 3 shapes × 100 AR × (velocity at μ 0.3,
     0.5, 0.7; the friction baseline, evaluated at μ 0.3; no-two-point velocity at μ 0.3
     and 0.7, for the stake 0.3 and 0.5) = 1,800 runs."""
     out = []

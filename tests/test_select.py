@@ -1,4 +1,4 @@
-"""Admittance selection (THEORY §8–§10): the velocity minimax, the friction baseline,
+"""Admittance selection (docs/theory.md §8–§10): the velocity minimax, the friction baseline,
 certification, the lower bound, and the run record recomputed from the record alone."""
 import copy
 import json

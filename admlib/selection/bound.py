@@ -32,14 +32,15 @@ def _pattern_min(f, z, dirs, step=0.5, tol=1e-11, maxiter=400):
 
 
 def lower_bound(task: Task, vs: ConfigSet, *, twists: bool = False):
-    """LB = max_k LB_k (THEORY §10): no admittance has a worst Vm below it.
+    """LB = max_k LB_k (docs/theory.md §10.1): no admittance has a worst Vm below it.
 
     LB_k = min of Vm(t, t_i,k) over the motions that keep a loaded contact: the plane
     {t : w_n,i·t = 0} (the best constrained motion t_ic of thesis fig 2.7); Vm(t0, t_i,k)
-    when unloaded.  For a two-point extremal the held contact's plane is cut by the other
+    when unloaded.  For a two-point extremal with a loaded contact, each contact's plane
+    (with friction an unloaded contact can be held alone) is cut by the other
     contact's non-penetration, w_n,o·t ≥ 0 (both held is its boundary line): every
     mode of the LCP lies in one of these half-planes, so the bound stays valid and is
-    tighter than the whole planes of THEORY §10.  The convex problems are solved all at
+    tighter than whole planes.  The convex problems are solved all at
     once by a vectorised pattern search (in the plane, then on the boundary line when
     the plane's minimum penetrates)."""
     if vs is None or not len(vs):
@@ -56,7 +57,11 @@ def lower_bound(task: Task, vs: ConfigSet, *, twists: bool = False):
         loaded = [i for i in range(vs.nc[k]) if vs.wn[k, i] @ t0 < 0]
         if loaded:
             out[k] = np.inf
-        for i in loaded:
+        # with friction an unloaded contact can be the only one held (its denominator
+        # w_n·A·w < 0 gives φ > 0), so a two-point extremal with a loaded contact takes
+        # the half-planes of both contacts
+        held = range(vs.nc[k]) if (loaded and vs.nc[k] == 2) else loaded
+        for i in held:
             _, _, Vt = np.linalg.svd(vs.wn[k, i][None])
             B = Vt[1:].T                                            # (3, 2) plane basis
             rows.append(k)
