@@ -1,0 +1,11 @@
+"""Quasi-static insertion simulation (issue 10): rollouts of the control law from
+random starts, the admittances to compare, and the ``simulate`` command.
+
+See :mod:`admlib.simulate.core` for the simulator and
+:mod:`admlib.simulate.admittances` for the admittance kinds.
+"""
+from .core import OUTCOMES, Rollouts, Settings, StartError, check_starts, simulate
+from .pairs import Pairs, expo, state_id, task_pairs
+
+__all__ = ["OUTCOMES", "Rollouts", "Settings", "StartError", "check_starts", "simulate",
+           "Pairs", "expo", "state_id", "task_pairs"]
