@@ -66,8 +66,8 @@ class StartError(ValueError):
 class Settings:
     """Integration and stopping settings (time in nominal-speed units)."""
 
-    dt: float = 0.02
-    free_step: float = 0.25
+    dt: float = 0.05
+    free_step: float = 1.0
     max_steps: int = 20000
     stall_window: float = 2.0
     stall_drop: float = 1e-4
@@ -524,29 +524,39 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
                 paths[k]["q_raw"].append((qq if raw is None else raw)[j].copy())
                 paths[k]["state"].append(states[k][-1])
 
+    # Rows whose step crossed an event wait (their clocks are their own) until enough
+    # have gathered, so that one vectorised root-finding serves many of them.
+    pend = np.zeros(N, bool)
+    ph, ptrig, pev = np.zeros(N), np.zeros((N, sim.E), bool), np.zeros((N, sim.E))
     active = outcome == _RUN
+    it = 0
     while active.any():
-        rows = np.nonzero(active)[0]
-        h = np.where(nc[rows] > 0, st.dt, st.free_step)
-        raw, q1, F = sim.advance(q[rows], held[rows], nc[rows], h, tw[rows])
-        p1 = sim.probe(q1, held[rows], nc[rows], sref[rows])
-        e0 = ev0[rows]
-        trig = (p1["ev"] - np.minimum(e0, 0) < -_TRIG) & (e0 >= -_TRIG)
-        ev_rows = trig.any(1)
-        # steps without events
-        a = ~ev_rows
-        if a.any():
-            ra = rows[a]
-            q[ra] = q1[a]
-            steps[ra] += 1
-            stats(ra, q1[a], {k: v[a] for k, v in p1.items()}, raw[a], h[a], F[a])
-            tw[ra], ev0[ra], sref[ra] = p1["t"][a], p1["ev"][a], p1["sref"][a]
-            zeros[ra] = 0
-        if ev_rows.any():
-            i = np.nonzero(ev_rows)[0]
-            re = rows[i]
+        it += 1
+        rows = np.nonzero(active & ~pend)[0]
+        if len(rows):
+            h = np.where(nc[rows] > 0, st.dt, st.free_step)
+            raw, q1, F = sim.advance(q[rows], held[rows], nc[rows], h, tw[rows])
+            p1 = sim.probe(q1, held[rows], nc[rows], sref[rows])
+            e0 = ev0[rows]
+            trig = (p1["ev"] - np.minimum(e0, 0) < -_TRIG) & (e0 >= -_TRIG)
+            ev_rows = trig.any(1)
+            a = ~ev_rows                                  # steps without events
+            if a.any():
+                ra = rows[a]
+                q[ra] = q1[a]
+                steps[ra] += 1
+                stats(ra, q1[a], {k: v[a] for k, v in p1.items()}, raw[a], h[a], F[a])
+                tw[ra], ev0[ra], sref[ra] = p1["t"][a], p1["ev"][a], p1["sref"][a]
+                zeros[ra] = 0
+            re = rows[ev_rows]
+            pend[re] = True
+            ph[re], ptrig[re], pev[re] = h[ev_rows], trig[ev_rows], p1["ev"][ev_rows]
+        n_act = int(active.sum())
+        if pend.any() and (pend.sum() >= max(1, n_act // 8) or pend.sum() == n_act or it % 8 == 0):
+            re = np.nonzero(pend)[0]
+            pend[re] = False
             s, rw, qs, Fs, pe, col = sim.locate(q[re], held[re], nc[re], tw[re], sref[re],
-                                                ev0[re], h[i], trig[i], p1["ev"][i])
+                                                ev0[re], ph[re], ptrig[re], pev[re])
             q[re] = qs
             steps[re] += 1
             nev[re] += 1
@@ -568,6 +578,7 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
                 for k in rr[stuck & (outcome[rr] == _RUN)]:
                     outcome[k] = JAMMED
                     reason[k] = "zero motion" if zeros[k] <= 20 else "events without progress"
+        rows = np.nonzero(active & ~pend)[0]
         # stall and step limits
         live = rows[outcome[rows] == _RUN]
         due = live[time[live] - win_t[live] >= st.stall_window]
