@@ -65,11 +65,22 @@ class Certificate:
         fin = self.margin[np.isfinite(self.margin)]
         return float(fin.min()) if len(fin) else None
 
-    def worst(self, n: int = 64) -> ConfigSet:
+    def worst(self, n: int = 64, around: int = 0) -> ConfigSet:
+        """The ``n`` worst violators and, with ``around``, each one's ``around`` nearest
+        checked points of the same state (an invalid band moves with A: constraining its
+        surroundings keeps the next admittance from landing in it again)."""
         bad = self.bad
         order = np.argsort(np.where(np.isfinite(self.margin[bad]), self.margin[bad], -1e9),
                            kind="stable")
-        return self.points.subset(bad[order][:n])
+        rows = list(bad[order][:n])
+        if around:
+            q = self.points.q
+            scale = np.array([1.0, 1.0, 20.0])            # 1 rad ≈ 20 W of travel at the tip
+            for k in list(rows):
+                same = np.nonzero(self.points.state == self.points.state[k])[0]
+                d = np.abs((q[same] - q[k]) * scale).sum(1)
+                rows += list(same[np.argsort(d, kind="stable")[1:around + 1]])
+        return self.points.subset(np.array(sorted(set(int(r) for r in rows)), int))
 
 
 # ----------------------------------------------------------------------------
@@ -324,6 +335,31 @@ def certify(task: Task, A, states, *, n_delta: int = 21, n_theta: int = 11, n_tw
     return Certificate(pts, m, mmin, stats)
 
 
+SPREAD_DEG = (0.005, 0.01, 0.02, 0.05, 0.1)
+
+
+def _spread(task, bad: ConfigSet, states):
+    """Configurations of two-point violators' arcs at θ ± SPREAD_DEG around each: an invalid
+    band moves with A, and constraining its surroundings keeps the next admittance out of
+    it."""
+    by_id = {s.id: s for s in states}
+    ids, qs = [], []
+    for sid, q in zip(bad.ids, bad.q):
+        st = by_id.get(sid)
+        if st is None or st.kind == "single":
+            continue
+        th = q[2] + np.radians(np.concatenate([SPREAD_DEG, -np.asarray(SPREAD_DEG)]))
+        for a, b in st.arcs:
+            t = th[(th >= a) & (th <= b)]
+            if len(t):
+                qq = np.atleast_2d(_config(task, st, None, t))
+                ids += [sid] * len(qq)
+                qs += list(qq)
+    if not ids:
+        return None
+    return ConfigSet.from_ids(task, ids, np.array(qs), "certification")
+
+
 def certify_exchange(problem, p, states, reoptimise, rounds_max: int, timings: dict):
     """Exchange method (docs/theory.md §8): certify, add the worst violators (at most 64 per
     round) to the constraint set, re-optimise, until none remain or ``rounds_max``.
@@ -339,6 +375,8 @@ def certify_exchange(problem, p, states, reoptimise, rounds_max: int, timings: d
                        "configurations": cert.stats["configurations"]})
         if not cert.violations or rnd == rounds_max:
             break
-        problem.constraint = ConfigSet.concat([problem.constraint, cert.worst(64)])
+        problem.constraint = ConfigSet.concat([problem.constraint,
+                                               cert.worst(64, around=4 if rnd else 0)]
+                                              + [_spread(problem.task, cert.worst(16), states)])
         p = reoptimise(problem, p, rnd)
     return p, rounds, cert.stats
