@@ -181,7 +181,11 @@ class _Sim:
         self.t0 = self.task.t0
         self.P = len(self.pr.ids)
         self.NC = self.pr.n_clear
-        self.E = self.NC + 2 * _NS + 4
+        self.B = self.NC + self.P             # first held-slot column
+        self.E = self.B + 2 * _NS + 4
+        # crossing thresholds: penetrations below TOUCH still count as touching
+        self.trig = np.full(self.E, _TRIG)
+        self.trig[:self.B] = TOUCH
         self.oob_x = self.task.chamfer_half_width if self.st.oob_x is None else self.st.oob_x
         self.tip = np.array(self.task.tip)
 
@@ -244,9 +248,9 @@ class _Sim:
     def probe(self, q, held, nc, sref=None):
         """Motion and the event columns at q under the held set (see module doc)."""
         t, phi, ok, wn, wt = self.motion(q, held, nc, full=True)
-        K, P = len(q), self.NC
+        K, NC, P = len(q), self.NC, self.B
         ev = np.ones((K, self.E))
-        _, lam = self.pr.gaps(q)
+        g, lam = self.pr.gaps(q)
         L = self.pr.length
         gf = self.pr.clearances(q)
         r = np.arange(K)
@@ -254,7 +258,9 @@ class _Sim:
             hk = held[:, k]
             on = hk >= 0
             gf[r[on], self.pr.clear_column(hk[on])] = 1.0
-        ev[:, :P] = gf
+            g[r[on], hk[on]] = 1.0
+        ev[:, :NC] = gf
+        ev[:, NC:P] = g
         d0 = wt @ self.t0
         if sref is None:
             sref = np.where(np.abs(d0) > 1e-9, np.sign(d0), 0.0)
@@ -275,7 +281,7 @@ class _Sim:
         ev[:, P + 2 * _NS + 1] = self.st.oob_theta - np.abs(q[:, 2])
         ev[:, P + 2 * _NS + 2] = self.oob_x - np.abs(T[:, 0])
         ev[:, P + 2 * _NS + 3] = np.where(ok, 1.0, -1.0)
-        return dict(t=t, phi=phi, ok=ok, ev=ev, sref=sref)
+        return dict(t=t, phi=phi, ok=ok, ev=ev, sref=sref, lam=lam)
 
     def project(self, q, held, nc):
         """Translate poses so their held pairs' gaps are zero again."""
@@ -406,6 +412,17 @@ class _Sim:
             on = cand[:, k] >= 0
             isheld[cr[on], cand[on, k]] = True
         pen = penetration_depth(self.task, qe) > 1e-4 * _EPS
+        # and no touching feature entering at a first-order rate (Richardson: the
+        # second-order drift of sliding contacts cancels)
+        e = 10 * _EPS
+        c0 = self.pr.clearances(qc)
+        c1 = self.pr.clearances(expo(qc, e * t))
+        c2 = self.pr.clearances(expo(qc, 2 * e * t))
+        rate = (4 * c1 - c2 - 3 * c0) / (2 * e)
+        for k in (0, 1):
+            on = cand[:, k] >= 0
+            rate[cr[on], self.pr.clear_column(cand[on, k])] = 0.0
+        pen |= ((np.abs(c0) <= TOUCH) & (rate < -1e-8) & (c1 < 0) & (c2 < -1e-12)).any(1)
         off = (isheld & ((le < -1e-4 * _EPS) | (le > L + 1e-4 * _EPS))).any(1)
         good = ok & ~pen & ~off
         new = np.full((K, 2), -1)
@@ -495,6 +512,7 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
     namb += amb
     pb = sim.probe(q, held, nc)
     tw, ev0, sref = pb["t"], pb["ev"], pb["sref"]
+    lam0 = pb["lam"].copy()
     if st.record:
         for k in range(N):
             paths[k]["state"].append(states[k][-1] if states[k] else "")
@@ -538,7 +556,16 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
             raw, q1, F = sim.advance(q[rows], held[rows], nc[rows], h, tw[rows])
             p1 = sim.probe(q1, held[rows], nc[rows], sref[rows])
             e0 = ev0[rows]
-            trig = (p1["ev"] - np.minimum(e0, 0) < -_TRIG) & (e0 >= -_TRIG)
+            trig = (p1["ev"] - np.minimum(e0, 0) < -sim.trig) & (e0 >= -sim.trig)
+            # a pair's gap counts only if its line is crossed within the edge (so that a
+            # vertex passing a corner within one step is caught even if it is out again)
+            pc = slice(sim.NC, sim.B)
+            g0, g1 = e0[:, pc], p1["ev"][:, pc]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                w = np.clip(g0 / (g0 - g1), 0.0, 1.0)
+            lam_x = lam0[rows] + (p1["lam"] - lam0[rows]) * w
+            # strictly inside: at an edge end the clearance columns decide
+            trig[:, pc] &= (lam_x > 1e-9) & (lam_x < sim.pr.length - 1e-9)
             ev_rows = trig.any(1)
             a = ~ev_rows                                  # steps without events
             if a.any():
@@ -547,6 +574,7 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
                 steps[ra] += 1
                 stats(ra, q1[a], {k: v[a] for k, v in p1.items()}, raw[a], h[a], F[a])
                 tw[ra], ev0[ra], sref[ra] = p1["t"][a], p1["ev"][a], p1["sref"][a]
+                lam0[ra] = p1["lam"][a]
                 zeros[ra] = 0
             re = rows[ev_rows]
             pend[re] = True
@@ -562,8 +590,8 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
             nev[re] += 1
             stats(re, qs, pe, rw, s, Fs)
             zeros[re] = np.where(s <= 1e-12, zeros[re] + 1, 0)
-            asm = col == sim.NC + 2 * _NS
-            oob = (col == sim.NC + 2 * _NS + 1) | (col == sim.NC + 2 * _NS + 2)
+            asm = col == sim.B + 2 * _NS
+            oob = (col == sim.B + 2 * _NS + 1) | (col == sim.B + 2 * _NS + 2)
             outcome[re[asm]] = ASSEMBLED
             outcome[re[oob]] = OUT_OF_BOUNDS
             rest = ~(asm | oob)
@@ -574,6 +602,7 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
                 set_held(rr, new, found)
                 p2 = sim.probe(q[rr], held[rr], nc[rr])
                 tw[rr], ev0[rr], sref[rr] = p2["t"], p2["ev"], p2["sref"]
+                lam0[rr] = p2["lam"]
                 stuck = (np.linalg.norm(p2["t"], axis=1) < 1e-9) | (zeros[rr] > 20)
                 for k in rr[stuck & (outcome[rr] == _RUN)]:
                     outcome[k] = JAMMED
