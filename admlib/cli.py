@@ -98,6 +98,7 @@ def main(argv=None) -> int:
     from .sweep import add_commands
     add_commands(sub)
     add_fig(sub)
+    from .simulate import add_commands as add_sim; add_sim(sub)
 
     a = p.parse_args(argv)
     from .geometry import TaskError

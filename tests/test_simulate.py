@@ -18,7 +18,7 @@ from admlib.geometry import make_task, overlap_area, rect_task, rot2, tip_world
 from admlib.metric import velocity_metric
 from admlib.motion import MODE_BOTH, MODE_ONE, MODE_TWO, contact_wrenches, resolve_motion
 from admlib.screws import AdmittanceError
-from admlib.simulate import OUTCOMES, StartError, simulate
+from admlib.simulate import OUTCOMES, StartError, random_starts, simulate
 from admlib.simulate.admittances import admittance, rcc_admittance, selected_record
 
 R2 = math.sqrt(2.0)
@@ -37,18 +37,7 @@ def _segments(states_path):
 
 def _random_starts(task, n, seed):
     """Uniform over the misalignment bounds (tip x, tip height, θ), non-penetrating."""
-    rng = np.random.default_rng(seed)
-    b = task.bounds
-    out = []
-    while len(out) < n:
-        T = np.stack([rng.uniform(*b.x_tip, 4 * n), rng.uniform(*b.y_tip, 4 * n) + task.tip[1],
-                      rng.uniform(*b.theta, 4 * n)], 1)
-        p = T[:, :2] - np.einsum("kij,j->ki", rot2(T[:, 2]), np.asarray(task.tip))
-        q = np.concatenate([p, T[:, 2:]], 1)
-        from admlib.geometry import penetration_depth
-        q = q[(penetration_depth(task, q) <= 0) & (q[:, 1] > task.y_assembled + 1e-6)]
-        out += list(q)
-    return np.array(out[:n])
+    return random_starts(task, n, np.random.default_rng(seed))
 
 
 # ----------------------------------------------------------------------------
@@ -251,8 +240,8 @@ def test_free_flight_time_of_impact_matches_shapely_bisection(shape, ar, kinds_w
                                          ("stake", 6.0, 0.3), ("tri", 3.0, 0.0)])
 def test_no_step_penetrates_before_projection(shape, ar, mu):
     task = make_task(shape, ar, mu)
-    q = _random_starts(task, 16, seed=3)
-    res = simulate(task, rcc_admittance(task), q, record=True)
+    q = _random_starts(task, 24, seed=3)
+    res = simulate(task, np.eye(3), q, record=True)
     n_two = n_trans = 0
     for k in range(len(q)):
         raw = res.paths[k]["q_raw"]
@@ -468,3 +457,15 @@ def test_record_fields_are_consistent():
     assert np.all(res.final_rms[asm] < 0.25)
     assert np.all(res.path_length >= res.time * 0.0) and np.all(res.theta_max >= np.abs(q[:, 2]))
     assert np.all(res.phi_max >= 0) and np.all(res.states[k][0] == "free" for k in range(12))
+
+
+def test_simulate_command(capsys, tmp_path):
+    from admlib.cli import main
+    assert main(["simulate", "--shape", "tri", "--ar", "3", "--mu", "0.3", "--admittance", "rcc",
+                 "--starts", "20", "--seed", "2", "--json"]) == 0
+    out = __import__("json").loads(capsys.readouterr().out)
+    assert out["starts"] == 20 and sum(out[k] for k in OUTCOMES) == 20
+    assert out["failed_in_bounds"] <= 20 - out["assembled"]
+    assert main(["simulate", "--shape", "rect", "--ar", "6", "--admittance",
+                 str(tmp_path / "nope.json"), "--starts", "5"]) == 2
+    assert "nope.json" in capsys.readouterr().err

@@ -31,10 +31,15 @@ import numpy as np
 from ..geometry import Task
 from ..screws import AdmittanceError, check_admittance
 
-__all__ = ["KINDS", "admittance", "rcc_admittance", "selected_record", "DATA_DIR"]
+__all__ = ["KINDS", "MissingRecord", "admittance", "rcc_admittance", "selected_record",
+           "DATA_DIR"]
 
 KINDS = ("velocity", "friction", "rcc", "identity")
 DATA_DIR = Path(__file__).resolve().parent.parent.parent / "data"
+
+
+class MissingRecord(ValueError):
+    """No cached run record for the task and objective."""
 
 
 def rcc_admittance(task: Task, lateral: float = 1.0, axial: float = 1.0,
@@ -54,8 +59,8 @@ def rcc_admittance(task: Task, lateral: float = 1.0, axial: float = 1.0,
 def selected_record(task: Task, objective: str, data_dir=DATA_DIR) -> tuple[Path, dict]:
     """The cached run record of the task's shape and AR for an objective: (path, record).
 
-    Prefers the task's μ, seed 1, two-point constraints; raises FileNotFoundError naming
-    the folder searched when there is none."""
+    Prefers the task's μ, seed 1, two-point constraints; raises :class:`MissingRecord`
+    naming the folder searched when there is none."""
     from ..records import read_record          # imported here: records pulls in the optimiser
     if objective not in ("velocity", "friction"):
         raise ValueError(f"objective must be velocity or friction, got {objective!r}")
@@ -74,7 +79,7 @@ def selected_record(task: Task, objective: str, data_dir=DATA_DIR) -> tuple[Path
     if objective == "velocity":
         found = [f for f in found if not f[0][0]]
     if not found:
-        raise FileNotFoundError(f"no {objective} run record for {task.shape} AR "
+        raise MissingRecord(f"no {objective} run record for {task.shape} AR "
                                 f"{task.aspect_ratio:g} μ {task.mu:g} in {folder}")
     _, p, rec = min(found, key=lambda f: f[0])
     return p, rec

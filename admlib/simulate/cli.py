@@ -1,0 +1,114 @@
+"""``python -m admlib simulate``: rollouts of one task under one admittance (issue 10).
+
+    python -m admlib simulate --shape rect --ar 6 --mu 0.3 \\
+        [--admittance velocity|friction|rcc|identity|RECORD] [--starts N] [--seed S] [--json]
+
+Starts are drawn uniformly over the misalignment bounds (tip x, tip height, θ) with
+``numpy.random.default_rng(seed)``, keeping those that do not penetrate the fixed part.
+Prints the outcome rates, insertion times, peak force, bound excursions and timings.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from ..geometry import make_task, penetration_depth, rot2
+from .admittances import KINDS, admittance
+from .core import OUTCOMES, simulate
+
+__all__ = ["random_starts", "summary", "add_commands", "cmd_simulate"]
+
+
+def random_starts(task, n: int, rng) -> np.ndarray:
+    """n starts uniform over the task's bounds on the tip T (x, height above its
+    assembled height, θ), non-penetrating and not assembled (rejection sampling).
+
+    >>> from admlib.geometry import rect_task
+    >>> q = random_starts(rect_task(6), 5, np.random.default_rng(1))
+    >>> q.shape, bool(np.all(q[:, 1] > 0.1))
+    ((5, 3), True)
+    """
+    if n < 1:
+        raise ValueError(f"starts must be ≥ 1, got {n!r}")
+    b = task.bounds
+    out, tries = [], 0
+    while sum(len(o) for o in out) < n:
+        tries += 1
+        if tries > 100:
+            raise ValueError(f"could not draw {n} non-penetrating starts for {task!r}")
+        m = 2 * n + 16
+        T = np.stack([rng.uniform(*b.x_tip, m), rng.uniform(*b.y_tip, m) + task.tip[1],
+                      rng.uniform(*b.theta, m)], 1)
+        p = T[:, :2] - np.einsum("kij,j->ki", rot2(T[:, 2]), np.asarray(task.tip))
+        q = np.concatenate([p, T[:, 2:]], 1)
+        out.append(q[(penetration_depth(task, q) <= 0) & (q[:, 1] > task.y_assembled)])
+    return np.concatenate(out)[:n]
+
+
+def summary(res) -> dict:
+    """Rates and statistics of a :class:`admlib.simulate.Rollouts` (the summary-row fields)."""
+    n = len(res)
+    t = res.insertion_time
+    ok = np.isfinite(t)
+    asm = res.outcome == 0
+    out = {"starts": n, **res.counts()}
+    out.update({f"{k}_rate": out[k] / n for k in OUTCOMES})
+    out.update({
+        "time_median": float(np.median(t[ok])) if ok.any() else None,
+        "time_p95": float(np.percentile(t[ok], 95)) if ok.any() else None,
+        "force_peak": float(res.phi_max.max()),
+        "force_median_peak": float(np.median(res.phi_max)),
+        "vm_worst": float(np.nanmax(res.vm_worst)) if np.isfinite(res.vm_worst).any() else None,
+        "left_bounds": int(res.left_bounds.sum()),
+        "failed_in_bounds": int(np.sum(~asm & ~res.left_bounds)),
+        "theta_peak": float(res.theta_max.max()),
+        "xtip_peak": float(res.xtip_max.max()),
+        "wall_s": res.wall_s,
+        "rollouts_per_s": n / res.wall_s if res.wall_s > 0 else None,
+    })
+    return out
+
+
+def cmd_simulate(a) -> int:
+    task = make_task(a.shape, a.ar, a.mu)
+    A = admittance(task, a.admittance)
+    t0 = time.perf_counter()
+    q = random_starts(task, a.starts, np.random.default_rng(a.seed))
+    t1 = time.perf_counter()
+    res = simulate(task, A, q)
+    s = summary(res)
+    s.update({"shape": a.shape, "aspect_ratio": a.ar, "mu": a.mu, "admittance": a.admittance,
+              "seed": a.seed, "admittance_matrix": A.tolist(), "draw_s": t1 - t0})
+    if a.json:
+        print(json.dumps(s))
+        return 0
+    print(f"{a.shape} AR {a.ar:g} μ {a.mu:g}, admittance {a.admittance}: {s['starts']} starts "
+          f"(seed {a.seed})")
+    for k in OUTCOMES:
+        print(f"  {k:<14}{s[k]:>7}  {100 * s[k + '_rate']:6.2f} %")
+    fmt = lambda v: "—" if v is None else f"{v:.3f}"
+    print(f"  insertion time   median {fmt(s['time_median'])}, 95th percentile {fmt(s['time_p95'])}")
+    print(f"  peak φ           {s['force_peak']:.3f} (median over paths {s['force_median_peak']:.3f})")
+    print(f"  worst Vm         {fmt(s['vm_worst'])}")
+    print(f"  left the bounds  {s['left_bounds']} paths; failed inside them {s['failed_in_bounds']}; "
+          f"peak |θ| {s['theta_peak']:.4f} rad, peak |x_T| {s['xtip_peak']:.3f}")
+    print(f"  time             {s['wall_s']:.2f} s ({s['rollouts_per_s']:.0f} rollouts/s), "
+          f"starts drawn in {s['draw_s']:.2f} s")
+    return 0
+
+
+def add_commands(sub):
+    """Register ``simulate`` on an argparse subparsers object (see admlib.cli)."""
+    p = sub.add_parser("simulate", help="insertion rollouts of one task under one admittance")
+    p.add_argument("--shape", choices=("rect", "tri", "stake"), required=True)
+    p.add_argument("--ar", type=float, required=True, help="aspect ratio L/W")
+    p.add_argument("--mu", type=float, default=0.3, help="friction μ of the task")
+    p.add_argument("--admittance", default="velocity",
+                   help=f"{'|'.join(KINDS)} or the path of a run record (default velocity)")
+    p.add_argument("--starts", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(fn=cmd_simulate)
