@@ -423,12 +423,16 @@ def test_admittance_above_its_mu_max_jams_or_stalls():
     _, rec = selected_record(task, "velocity")
     A = np.array(rec["result"]["admittance"])
     mu_max = rec["result"]["mu_max"]
-    # the named start: tilted, landing on the right chamfer
-    start = [0.9, 10.0, 0.06]
-    ok = simulate(task, A, [start], mu=0.3)
-    high = simulate(task, A, [start], mu=min(1.5 * mu_max + 0.2, 2.0))
-    assert ok.outcomes == ["assembled"]
+    # the named start: tip over the hole's centre, tilted 3.8°, landing on the right
+    # chamfer; it assembles at the design μ and at μ_max, and sticks on the chamfer
+    # (no consistent motion) at 1.1·μ_max, all without leaving the bounds
+    start = [0.0, 8.7, 0.067]
+    for mu in (0.3, mu_max):
+        res = simulate(task, A, [start], mu=mu)
+        assert res.outcomes == ["assembled"] and not res.left_bounds[0], (mu, res.states)
+    high = simulate(task, A, [start], mu=1.1 * mu_max)
     assert high.outcomes[0] in ("jammed", "stalled"), (mu_max, high.outcomes, high.states)
+    assert not high.left_bounds[0]
 
 
 # ----------------------------------------------------------------------------
