@@ -334,7 +334,7 @@ class _Sim:
 
     # -- events -----------------------------------------------------------------
     def locate(self, q0, held, nc, F1, sref, ev0, h, trig, ev_h):
-        """Root of G(s) = min over the triggered columns of ev(s) − min(ev0, 0) on (0, h]
+        """Root of G(s) = min over the triggered columns of ev(s) − level on (0, h]
         (Illinois regula falsi with bisection every fourth step).  Returns the last
         point before the crossing: s, raw pose, pose, stage twists, probe there, and the
         crossing column."""
@@ -356,13 +356,15 @@ class _Sim:
         best = dict(s=lo.copy(), raw=q0.copy(), q=q0.copy(), F=np.repeat(F1[:, None], 4, 1))
         live = np.ones(K, bool)
         for it in range(100):
-            live &= ~((hi - lo <= 1e-13 * (1 + h)) | (Flo <= 1e-12))
+            # a column starting at its level may rise and dip again later in the step:
+            # from G(0) = 0 bisect instead of stopping at s = 0
+            live &= ~((hi - lo <= 1e-13 * (1 + h)) | ((Flo <= 1e-12) & (lo > 0)))
             if not live.any():
                 break
             i = np.nonzero(live)[0]
             with np.errstate(divide="ignore", invalid="ignore"):
                 s = (lo[i] * Fhi[i] - hi[i] * Flo[i]) / (Fhi[i] - Flo[i])
-            bis = (it % 8 == 7) | ~np.isfinite(s) | (s <= lo[i]) | (s >= hi[i])
+            bis = (it % 8 == 7) | (Flo[i] <= 1e-12) | ~np.isfinite(s) | (s <= lo[i]) | (s >= hi[i])
             s = np.where(bis, 0.5 * (lo[i] + hi[i]), s)
             raw, q, F = self.advance(q0[i], held[i], nc[i], s, F1[i])
             p = self.probe(q, held[i], nc[i], sref[i])
@@ -418,11 +420,15 @@ class _Sim:
         c0 = self.pr.clearances(qc)
         c1 = self.pr.clearances(expo(qc, e * t))
         c2 = self.pr.clearances(expo(qc, 2 * e * t))
-        rate = (4 * c1 - c2 - 3 * c0) / (2 * e)
         for k in (0, 1):
             on = cand[:, k] >= 0
-            rate[cr[on], self.pr.clear_column(cand[on, k])] = 0.0
-        pen |= ((np.abs(c0) <= TOUCH) & (rate < -1e-8) & (c1 < 0) & (c2 < -1e-12)).any(1)
+            col = self.pr.clear_column(cand[on, k])
+            c0[cr[on], col] = c1[cr[on], col] = c2[cr[on], col] = 1.0
+        rate = (4 * c1 - c2 - 3 * c0) / (2 * e)
+        # a growing penetration (c2 ≈ 2·c1 < 0 at first order, ≈ 4·c1 at second, as where
+        # edges come flush), not the rounding of a point that stays on an edge (c2 ≈ c1)
+        grow = (np.abs(c0) <= TOUCH) & (c1 < -1e-14) & (c2 < 1.5 * c1)
+        pen |= (grow & ((rate < -1e-9) | (c2 < 3 * c1))).any(1)
         off = (isheld & ((le < -1e-4 * _EPS) | (le > L + 1e-4 * _EPS))).any(1)
         good = ok & ~pen & ~off
         new = np.full((K, 2), -1)
