@@ -23,8 +23,16 @@ A batch of starts advances together under the control law t = t0 + A·W·φ:
 Outcomes: ``assembled`` (y ≤ y_s, docs/theory.md §3), ``jammed`` (no valid motion, a zero
 motion, or events without progress), ``stalled`` (√e fell by less than
 ``stall_drop`` over ``stall_window`` time units), ``out_of_bounds`` (|θ| beyond
-``oob_theta`` or the tip beyond the chamfer's outer edge, ``oob_x``: outside the chamfer
-no contact steers the tip back to the hole), ``step_limit``.
+``oob_theta`` = 45°: tilted past the chamfer's own angle, the peg meets the chamfer
+face-on and t0, along its axis, no longer aims into the hole; or the tip beyond the
+chamfer's outer edge, ``oob_x`` = b: there the tip lands on the flat top, which does
+not steer it back; paths that merely leave the certified bounds carry on, and are
+counted by ``left_bounds``), ``step_limit``.
+
+A vertex can pass a corner of the other part within one step and be out again at its
+end; the gap of every pair, whose line it must then have crossed inside the edge, is
+therefore an event function too (with the clearance, continuous, of every vertex from
+the other part).  Penetrations below 1e-9 count as touching (docs/theory.md §4).
 
 >>> import numpy as np
 >>> from admlib.geometry import tri_task
@@ -41,7 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..geometry import THETA_BOUND, Task, bound_violation, penetration_depth, tip_world
+from ..geometry import Task, bound_violation, penetration_depth, tip_world
 from ..metric import ideal_twist, rms_misalignment, velocity_metric
 from ..motion import MODE_BOTH, MODE_ONE, contact_wrenches, resolve_motion
 from ..screws import AdmittanceError, check_admittance
@@ -71,7 +79,7 @@ class Settings:
     max_steps: int = 20000
     stall_window: float = 2.0
     stall_drop: float = 1e-4
-    oob_theta: float = 4 * THETA_BOUND
+    oob_theta: float = math.pi / 4      # past the 45° chamfer the drive no longer aims in
     oob_x: float | None = None          # None: the task's chamfer half-width b
     project: bool = True
     record: bool = False
