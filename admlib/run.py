@@ -16,7 +16,7 @@ import numpy as np
 
 from . import __version__
 from .configs import ConfigSet
-from .contact import analyse, certification_grid
+from .contact import analyse
 from .geometry import Task
 from .metric import ideal_twist, second_moments, velocity_metric
 from .motion import resolve_motion
@@ -96,7 +96,6 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
     else:
         cons = an.constraint.subset(np.nonzero(an.constraint.nc == 1)[0])
         grid_states = [s for s in an.states if s.kind == "single"]
-    grid = certification_grid(task, grid_states)
     t_states = time.perf_counter() - t
     seeds = list(seeds or [])
     extra = np.array([s["admittance"] for s in seeds], float) if seeds else None
@@ -133,7 +132,8 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
     last = sel.rounds[-1]
     gviol = int(last["violations"])
     gvm = None
-    if len(grid):
+    grid = sel.certified_points
+    if grid is not None and len(grid):
         mot = resolve_motion(A[None], grid.wn, grid.wt, grid.nc, task.t0, task.mu)
         keep = grid.q[:, 1] > task.y_assembled
         if keep.any():

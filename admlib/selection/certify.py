@@ -108,7 +108,11 @@ def indicators(A, cs: ConfigSet, t0, frictions, m_min: float, task: Task):
     s = np.where(d0 > 0, -1.0, 1.0)                     # nominal friction signs
     two = nc == 2
     E, home = _cached_matrix(task.peg, cs)             # (K, n, 3), (K, n)
-    cols = [n0[:, 0], d0[:, 0], np.where(two, n0[:, 1], np.nan), np.where(two, d0[:, 1], np.nan)]
+    # A single contact's w_n·t0 changing sign needs no refinement of its own: the held
+    # motion tends to t0 as φ = −w_n·t0/(w_n·A·w) → 0, so the margin is continuous across
+    # it, and the held side's validity is decided by the denominator and sliding columns.
+    cols = [np.where(two, n0[:, 0], np.nan), d0[:, 0], np.where(two, n0[:, 1], np.nan),
+            np.where(two, d0[:, 1], np.nan)]
     for f in frictions:
         mu = np.asarray(f, float)
         ms = mu * s                                     # (K, 2)
@@ -379,4 +383,4 @@ def certify_exchange(problem, p, states, reoptimise, rounds_max: int, timings: d
                                                cert.worst(64, around=4 if rnd else 0)]
                                               + [_spread(problem.task, cert.worst(16), states)])
         p = reoptimise(problem, p, rnd)
-    return p, rounds, cert.stats
+    return p, rounds, cert

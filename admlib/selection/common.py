@@ -45,6 +45,8 @@ class Selection:
     stages: list = field(default_factory=list)
     mu_max_method: dict | None = None
     asymmetric_advantage: float | None = None
+    certification_method: dict | None = None
+    certified_points: ConfigSet | None = None
 
 
 def restore_feasibility(problem: Problem, starts, seed: int, settings: GASettings,

@@ -173,4 +173,5 @@ def select_friction(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
                     rounds, timings, evals + problem.evaluations, mu_max=mu_max,
                     stop="mu_max", chosen_by="max_mu", mu_max_method=method)
     sel.certification_method = cert.stats
+    sel.certified_points = cert.points
     return sel

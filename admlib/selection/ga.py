@@ -82,10 +82,14 @@ class GAResult(NamedTuple):
 
 def genetic_search(problem: Problem, seed: int, settings: GASettings = GASettings(),
                    init=None, objective: bool = True, stop_when_feasible: bool = False,
-                   target: float | None = None, progress=None) -> GAResult:
+                   target: float | None = None, probe=None, probe_every: int = 20,
+                   progress=None) -> GAResult:
     """The thesis's GA: ``settings.runs`` sequential runs, each seeded with the previous
     best (and the first with ``init``).  Stops early once a feasible candidate's key is at
     most ``target``: with the lower bound as target, no later generation can improve it.
+    ``probe``: a function params → (params', key) (a short local descent) tried on the
+    best candidate every ``probe_every`` generations; when it reaches ``target`` the search
+    stops there with the probed point as its best.
 
     Deterministic for a given seed: DEAP's operators draw from a ``random.Random(seed)``
     of this thread (see :class:`_ThreadRandom`), and the global ``random`` and
@@ -146,6 +150,15 @@ def genetic_search(problem: Problem, seed: int, settings: GASettings = GASetting
             if target is not None and kmin <= target:
                 stop = "target"
                 break
+            if (probe is not None and target is not None and (gen + 1) % probe_every == 0
+                    and kmin < 1e6):
+                pp, kp = probe(pop[int(np.argmin(keys))])
+                if kp <= target:
+                    pop[int(np.argmax(keys))] = pp
+                    ev = evaluate(pop, problem, objective=objective)
+                    keys = _keys(ev)
+                    stop = "target"
+                    break
             if last_best - kmin > settings.tol * max(1.0, abs(last_best)):
                 stall, last_best = 0, kmin
                 sigma = np.minimum(sigma * 1.5, 0.5 * span)

@@ -32,7 +32,7 @@ from .certify import certify_exchange
 from .common import SYMMETRIC_FREE, Selection, mirror_symmetric, restore_feasibility
 from .evolve import evolve
 from .ga import GASettings, genetic_search
-from .local import multi_polish, pattern_search
+from .local import multi_polish, pattern_search, polish
 from .problem import BOUND_HI, BOUND_LO, Problem, evaluate, keys
 
 __all__ = ["select_velocity", "canonical", "TIE_RTOL", "OPTIMAL_RTOL"]
@@ -108,8 +108,13 @@ def _search(problem: Problem, seed: int, settings: GASettings, starts, lb: float
         # the thesis's first GA run, then a quick local descent: where the bound is
         # reached (the constraints slack), the remaining runs cannot improve on it
         first = GASettings(**{**settings.__dict__, "runs": 1})
-        ga = genetic_search(problem, s_r, first, init=starts, target=target,
-                            progress=progress)
+
+        def probe(x):
+            px = polish(problem, x, maxiter=30)
+            return px, float(keys(evaluate(px[None], problem))[0])
+
+        ga = genetic_search(problem, s_r, first, init=starts, target=target, probe=probe,
+                            probe_every=40, progress=progress)
         gens += ga.generations
         if settings.runs > 1 and ga.evaluation.feasible[0]:
             pq = pattern_search(problem, ga.params, seed=s_r, step=2e-3, min_step=1e-6)
@@ -198,6 +203,17 @@ def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
     def reoptimise(pr, p_now, rnd):
         nonlocal gens, stop, chosen, adv
         s_r = seed + 1000 * (rnd + 1)
+        # a local repair first: the added configurations usually move the optimum only
+        # a little; the full search runs when the repair leaves the constraint set
+        t = time.perf_counter()
+        p_loc = multi_polish(pr, [p_now], seed=s_r, max_starts=1)
+        timings["polish"] = timings.get("polish", 0.0) + time.perf_counter() - t
+        if bool(evaluate(p_loc[None], pr).feasible[0]):
+            log.append({"stage": f"repair#{rnd}", "key": float(keys(evaluate(p_loc[None], pr))[0])})
+            t = time.perf_counter()
+            p_loc, chosen, adv = canonical(pr, p_loc, symmetric=symmetric, seed=s_r)
+            timings["canonical"] = timings.get("canonical", 0.0) + time.perf_counter() - t
+            return p_loc
         init = p_now[None] if starts is None else np.vstack([p_now, starts])
         p_new, g, _, stop, _ = _search(pr, s_r, GASettings(**{**settings.__dict__, "runs": 1}),
                                        init, lb, max_restarts=0, gap_tol=gap_tol,
@@ -208,12 +224,13 @@ def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
         timings["canonical"] = timings.get("canonical", 0.0) + time.perf_counter() - t
         return p_new
 
-    p, rounds, method = certify_exchange(problem, p, states, reoptimise, refine_rounds, timings)
+    p, rounds, cert = certify_exchange(problem, p, states, reoptimise, refine_rounds, timings)
     ev = evaluate(p[None], problem)
     feasible = bool(ev.feasible[0]) and rounds[-1]["violations"] == 0
     sel = Selection("optimal" if feasible else "infeasible", p, admittance_from_params(p),
                     ga_worst, float(ev.worst[0]), float(ev.min_margin[0]), problem.constraint,
                     rounds, timings, problem.evaluations, generations=gens, restarts=restarts,
                     stop=stop, chosen_by=chosen, stages=log, asymmetric_advantage=adv)
-    sel.certification_method = method
+    sel.certification_method = cert.stats
+    sel.certified_points = cert.points
     return sel
