@@ -5,7 +5,7 @@ VPIP := $(VENV)/bin/pip
 STAMP := $(VENV)/.stamp
 PYTEST_ARGS ?=
 
-.PHONY: venv test figures runs bench clean distclean
+.PHONY: venv test figures runs rollouts bench clean distclean
 
 $(STAMP): environment.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,9 @@ figures: $(STAMP)
 
 runs: $(STAMP)
 	$(VPY) -m admlib runs
+
+rollouts: $(STAMP)
+	$(VPY) -m admlib rollouts $(if $(WORKERS),--workers $(WORKERS),)
 
 bench: $(STAMP)
 	@set -e; for f in benchmarks/bench_*.py; do \

@@ -70,6 +70,8 @@ def test_vertex_slides_down_the_chamfer_at_the_control_law_speed():
     i0 = segs[0][2]
     assert st == "E3-V3"
     assert abs(p["time"][i0] - s_hit) < 1e-9
+    assert abs(res.first_contact[0] - s_hit) < 1e-9          # the free fall, exactly
+    assert res.contact_time[0] <= res.time[0] - s_hit + 1e-12
     assert abs(p["time"][i1] - s_end) < 1e-6
     qc = q0 + np.array([0.0, -s_hit, 0.0])
     for k in range(i0, i1 + 1):

@@ -1,12 +1,21 @@
 """Quasi-static insertion simulation (issue 10): rollouts of the control law from
 random starts, the admittances to compare, and the ``simulate`` command.
 
-See :mod:`admlib.simulate.core` for the simulator and
-:mod:`admlib.simulate.admittances` for the admittance kinds.
+See :mod:`admlib.simulate.core` for the simulator,
+:mod:`admlib.simulate.admittances` for the admittance kinds and
+:mod:`admlib.simulate.montecarlo` for the cached Monte Carlo set (``rollouts``).
 """
-from .cli import add_commands, random_starts, summary
+from .cli import add_commands as _add_simulate
+from .cli import random_starts, summary
 from .core import OUTCOMES, Rollouts, Settings, StartError, check_starts, simulate
 from .pairs import Pairs, expo, state_id, task_pairs
 
 __all__ = ["add_commands", "random_starts", "summary", "OUTCOMES", "Rollouts", "Settings", "StartError", "check_starts", "simulate",
            "Pairs", "expo", "state_id", "task_pairs"]
+
+
+def add_commands(sub):
+    """Register ``simulate`` and ``rollouts`` on an argparse subparsers object."""
+    from .montecarlo import add_commands as add_rollouts
+    _add_simulate(sub)
+    add_rollouts(sub)

@@ -95,8 +95,9 @@ class Rollouts:
     length of the tip T; ``phi_max`` (N,) and ``phi_pairs`` (N, P): the largest φ met
     (per pair, ``pair_ids``); ``vm_worst``: the largest Vm(t, t_i) in contact (NaN if
     never in contact); ``theta_max``, ``xtip_max``: largest |θ| and |x_T|;
-    ``left_bounds``: the path left the certified misalignment bounds; ``final_rms``: √e
-    at the stop; ``q_final``; ``steps``; ``events``; ``ambiguous``: events where more than
+    ``left_bounds``: the path left the certified misalignment bounds; ``first_contact``:
+    the time of the first contact (NaN if none; 0 for a start on a contact);
+    ``contact_time``: the time spent holding a contact; ``final_rms``: √e at the stop; ``q_final``; ``steps``; ``events``; ``ambiguous``: events where more than
     one smallest held set was consistent; ``paths``: per path a dict of arrays ``time``,
     ``q`` (after projection), ``q_raw`` (before it) and ``state`` when recorded.
     """
@@ -113,6 +114,8 @@ class Rollouts:
     theta_max: np.ndarray
     xtip_max: np.ndarray
     left_bounds: np.ndarray
+    first_contact: np.ndarray
+    contact_time: np.ndarray
     final_rms: np.ndarray
     q_final: np.ndarray
     steps: np.ndarray
@@ -129,6 +132,12 @@ class Rollouts:
     @property
     def insertion_time(self) -> np.ndarray:
         return np.where(self.outcome == ASSEMBLED, self.time, np.nan)
+
+    @property
+    def time_from_contact(self) -> np.ndarray:
+        """Insertion time less the free fall to the first contact (NaN unless assembled
+        after touching: a path that falls in without contact has no contact phase)."""
+        return self.insertion_time - self.first_contact
 
     def __len__(self):
         return len(self.outcome)
@@ -482,6 +491,8 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
     outcome = np.full(N, _RUN)
     reason = [""] * N
     time = np.zeros(N)
+    first = np.full(N, np.nan)
+    tcon = np.zeros(N)
     plen = np.zeros(N)
     phip = np.zeros((N, P))
     vmw = np.full(N, np.nan)
@@ -516,6 +527,8 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
                 continue
             held[k] = new[j]
             nc[k] = int((new[j] >= 0).sum())
+            if nc[k] and np.isnan(first[k]):
+                first[k] = time[k]
             sid = state_id(sim.pr, new[j])
             if not states[k] or states[k][-1] != sid:
                 states[k].append(sid)
@@ -534,6 +547,7 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
     def stats(rows, qq, p, raw=None, dur=None, F=None):
         if dur is not None:
             time[rows] += dur
+            tcon[rows] += np.where(nc[rows] > 0, dur, 0.0)
             plen[rows] += dur * sim.tip_speed(F)
         thmax[rows] = np.maximum(thmax[rows], np.abs(qq[:, 2]))
         xtmax[rows] = np.maximum(xtmax[rows], np.abs(tip_world(task, qq)[:, 0]))
@@ -640,6 +654,7 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
     return Rollouts(starts=check_starts(task, starts), outcome=outcome, states=states, time=time,
                     path_length=plen, phi_max=phimax, phi_pairs=phip, pair_ids=sim.pr.ids,
                     vm_worst=vmw, theta_max=thmax, xtip_max=xtmax, left_bounds=left,
+                    first_contact=first, contact_time=tcon,
                     final_rms=rms_misalignment(task, q), q_final=q.copy(), steps=steps,
                     events=nev, ambiguous=namb, reason=reason, paths=paths,
                     wall_s=_time.perf_counter() - wall)

@@ -1,0 +1,215 @@
+"""The Monte Carlo rollout cache (issue 10): atomic writes, resuming, corrupt and stale
+files, the summary table and its failed_in_bounds, on tiny rollout sets in a temporary
+folder (admittances that need no run record: rcc and identity)."""
+import csv
+import json
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from admlib.simulate import simulate, summary
+from admlib.simulate import montecarlo as M
+from admlib.simulate.admittances import MissingRecord, admittance
+
+REQUIRED = ["shape", "aspect_ratio", "mu", "admittance", "starts", "assembled", "jammed",
+            "stalled", "out_of_bounds", "step_limit", "time_median", "time_p95", "force_peak",
+            "left_bounds", "failed_in_bounds", "theta_peak", "time_from_contact_median",
+            "time_from_contact_p95"]
+
+
+def _specs(starts=6, shapes=("rect",), kinds=("rcc", "identity")):
+    return M.mc_specs(shapes, (6.0,), (0.3,), kinds, starts=starts)
+
+
+def _run(specs, data_dir, logs=None):
+    with ThreadPoolExecutor(max_workers=1) as ex:
+        return M.run_rollouts(specs, data_dir, executor=ex, progress=False,
+                              log=(logs.append if logs is not None else (lambda m: None)))
+
+
+def _body(text):
+    """A file's content without its provenance (the wall time differs run to run)."""
+    d = json.loads(text)
+    d.pop("provenance")
+    return d
+
+
+def _rows(data_dir):
+    with open(data_dir / "rollouts" / "summary.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_cache_writes_resumes_and_recomputes_corrupt_and_stale_files(tmp_path):
+    specs = _specs()
+    paths = [M.rollout_path(s, tmp_path) for s in specs]
+    c = _run(specs, tmp_path)
+    assert (c["done"], c["cached"], c["failed"]) == (2, 0, 0)
+    assert all(p.exists() for p in paths)
+    assert not list((tmp_path / "rollouts").rglob(".tmp-*"))
+    text = [p.read_text() for p in paths]
+
+    # a rerun computes nothing and leaves the files as they were
+    c = _run(specs, tmp_path)
+    assert (c["done"], c["cached"]) == (0, 2)
+    assert [p.read_text() for p in paths] == text
+
+    # resume: a missing file (a run stopped before it) is the only one computed, and a
+    # temporary file left by an interrupted write is removed
+    paths[1].unlink()
+    (paths[0].parent / ".tmp-abandoned.json").write_text("{")
+    c = _run(specs, tmp_path)
+    assert (c["done"], c["cached"]) == (1, 1)
+    assert _body(paths[1].read_text()) == _body(text[1])     # the same seed, the same paths
+    assert not list((tmp_path / "rollouts").rglob(".tmp-*"))
+
+    # a truncated file and a valid-JSON file whose numbers were changed are both corrupt
+    paths[0].write_text(text[0][: len(text[0]) // 2])
+    doc = json.loads(text[1])
+    doc["paths"]["time"][0] += 1.0
+    paths[1].write_text(json.dumps(doc))
+    logs = []
+    c = _run(specs, tmp_path, logs)
+    assert (c["done"], c["cached"]) == (2, 0)
+    assert sum("corrupt" in m for m in logs) == 2
+    assert any("checksum" in m for m in logs) and any("unreadable" in m for m in logs)
+    assert [_body(p.read_text()) for p in paths] == [_body(t) for t in text]
+    assert paths[0].with_suffix(".corrupt").exists()
+
+    # stale: other starts (here more of them) recompute the file
+    logs = []
+    c = _run(_specs(starts=7), tmp_path, logs)
+    assert c["done"] == 2 and any("stale" in m and "other starts" in m for m in logs)
+    assert M.read_doc(paths[0])["starts"]["n"] == 7
+
+
+def test_an_interrupted_write_leaves_the_previous_file(tmp_path, monkeypatch):
+    spec = _specs()[0]
+    A, src = M.resolve_admittance(spec, tmp_path)
+    doc = M.run_rollout(spec, A, src)
+    p = M.rollout_path(spec, tmp_path)
+    M.write_doc(doc, p)
+    before = p.read_text()
+    doc2 = json.loads(before)
+    doc2["provenance"]["elapsed_s"] = 99.0
+
+    def boom(*a):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(M.os, "replace", boom)
+    with pytest.raises(KeyboardInterrupt):
+        M.write_doc(doc2, p)
+    assert p.read_text() == before
+    assert not list(p.parent.glob(".tmp-*"))
+
+
+def test_summary_has_the_issue_columns_and_a_row_per_task_and_admittance(tmp_path):
+    specs = _specs(shapes=("rect", "tri"))
+    _run(specs, tmp_path)
+    with open(tmp_path / "rollouts" / "summary.csv", newline="") as f:
+        header = next(csv.reader(f))
+    assert set(REQUIRED) <= set(header)
+    rows = _rows(tmp_path)
+    assert [(r["shape"], r["admittance"]) for r in rows] == [(s.shape, s.admittance) for s in specs]
+    for r in rows:
+        assert sum(int(r[k]) for k in M.OUTCOMES) == int(r["starts"]) == 6
+        assert float(r["time_from_contact_median"] or 0) <= float(r["time_median"] or 0)
+    parsed = M.read_summary(tmp_path / "rollouts" / "summary.csv")
+    assert parsed[0]["starts"] == 6 and isinstance(parsed[0]["mu"], float)
+
+
+def test_summary_agrees_with_the_simulator_on_the_same_starts(tmp_path):
+    spec = _specs(starts=10)[1]
+    _run([spec], tmp_path)
+    row = _rows(tmp_path)[0]
+    task = spec.task()
+    res = simulate(task, admittance(task, "identity"), M.spec_starts(spec))
+    s = summary(res)
+    for k in (*M.OUTCOMES, "left_bounds", "failed_in_bounds"):
+        assert int(row[k]) == s[k], k
+    assert float(row["time_median"]) == pytest.approx(s["time_median"], rel=1e-5)
+    assert float(row["force_peak"]) == pytest.approx(s["force_peak"], rel=1e-5)
+    assert float(row["theta_peak"]) == pytest.approx(s["theta_peak"], rel=1e-5)
+    # contact phases lie between the first contact and the stop
+    touched = np.isfinite(res.first_contact)
+    assert np.all(res.contact_time[touched] <= res.time[touched] - res.first_contact[touched] + 1e-9)
+    assert np.all(res.contact_time[~touched] == 0)
+    asm = res.outcome == 0
+    assert np.allclose(res.time_from_contact[asm & touched],
+                       (res.time - res.first_contact)[asm & touched])
+
+
+def test_failed_in_bounds_is_counted_from_the_per_path_records(tmp_path):
+    spec = _specs(starts=6)[0]
+    A, src = M.resolve_admittance(spec, tmp_path)
+    doc = M.run_rollout(spec, A, src)
+    P = doc["paths"]
+    # assembled, jammed, jammed, stalled, out_of_bounds, assembled
+    P["outcome"] = [0, 1, 1, 2, 3, 0]
+    P["left_bounds"] = [False, False, True, False, True, True]
+    P["time"] = [10.0, 4.0, 5.0, 6.0, 7.0, 20.0]
+    P["first_contact"] = [4.0, 1.0, 1.0, 1.0, 1.0, None]
+    doc["counts"] = {"assembled": 2, "jammed": 2, "stalled": 1, "out_of_bounds": 1,
+                     "step_limit": 0}
+    doc["checksum"] = M._digest(P)
+    M.write_doc(doc, M.rollout_path(spec, tmp_path))
+    M.write_summary([spec], tmp_path)
+    row = _rows(tmp_path)[0]
+    assert int(row["failed_in_bounds"]) == 2          # paths 1 and 3: failed, never left
+    assert int(row["failed_after_leaving"]) == 2      # paths 2 and 4
+    assert int(row["left_bounds"]) == 3
+    assert float(row["time_median"]) == 15.0          # over the assembled paths only
+    assert float(row["time_from_contact_median"]) == 6.0   # path 5 never touched
+    assert int(row["assembled_without_contact"]) == 1
+    # counts that disagree with the outcomes are a corrupt file
+    doc["counts"]["jammed"] = 3
+    with pytest.raises(M.RolloutError, match="counts"):
+        M.check_doc(doc)
+
+
+def test_malformed_documents_name_the_fault(tmp_path):
+    spec = _specs(starts=4)[1]
+    doc = M.run_rollout(spec, *M.resolve_admittance(spec, tmp_path))
+    bad = json.loads(json.dumps(doc))
+    bad["paths"]["theta_max"] = bad["paths"]["theta_max"][:3]
+    with pytest.raises(M.RolloutError, match="theta_max must hold 4 values, got 3"):
+        M.check_doc(bad)
+    bad = json.loads(json.dumps(doc))
+    bad["paths"]["outcome"][2] = 7
+    bad["checksum"] = M._digest(bad["paths"])
+    with pytest.raises(M.RolloutError, match="unknown outcome"):
+        M.check_doc(bad)
+    bad = json.loads(json.dumps(doc))
+    bad["schema"] = "admlib.rollouts/0"
+    with pytest.raises(M.RolloutError, match="schema"):
+        M.check_doc(bad)
+
+
+def test_starts_are_shared_by_the_admittances_of_a_task():
+    a, b = _specs(starts=20)
+    qa, qb = M.spec_starts(a), M.spec_starts(b)
+    assert np.array_equal(qa, qb) and qa.shape == (20, 3)
+    other = M.spec_starts(M.RolloutSpec("rect", 6.0, 0.7, "rcc", 20))
+    assert not np.array_equal(qa, other)
+    th = a.task().bounds.theta
+    assert np.all((qa[:, 2] >= th[0]) & (qa[:, 2] <= th[1]))
+
+
+def test_a_missing_run_record_is_named_before_anything_runs(tmp_path):
+    with pytest.raises(MissingRecord, match="no velocity run record for rect AR 6"):
+        M.run_rollouts(_specs(kinds=("identity", "velocity")), tmp_path, progress=False,
+                       log=lambda m: None)
+    assert not (tmp_path / "rollouts").exists() or not list((tmp_path / "rollouts").rglob("*.json"))
+
+
+def test_rollouts_command(tmp_path, capsys):
+    from admlib.cli import main
+    args = ["rollouts", "--shape", "tri", "--ar", "6", "--mu", "0.3", "--admittance",
+            "identity", "--starts", "5", "--workers", "1", "--data-dir", str(tmp_path)]
+    assert main(args) == 0
+    assert "1 done" in capsys.readouterr().err
+    assert M.rollout_path(M.RolloutSpec("tri", 6.0, 0.3, "identity", 5), tmp_path).exists()
+    assert main(args) == 0
+    assert "1 cached" in capsys.readouterr().err
+    assert main(args[:-2] + ["--admittance", "stiff", "--data-dir", str(tmp_path)]) == 2
