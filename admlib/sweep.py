@@ -392,7 +392,8 @@ def refine_pass(specs, data_dir=DATA_DIR, *, executor=None, workers=None, max_pa
         for s, seeds in beaten:
             own = _load(s, data_dir)
             mine = {"source": "self", "admittance": own["result"]["admittance"]}
-            jobs.append((s, list(seeds) + [mine]))
+            before = [x for x in own["result"].get("seeds", []) if x["source"] != "self"]
+            jobs.append((s, list(seeds) + [mine] + before))
         with _executor(executor, workers) as ex:
             recs = _map(ex, run_spec, jobs, f"refine {n + 1}",
                         sys.stderr.isatty() if progress is None else progress)
