@@ -1,11 +1,30 @@
-"""Command line: ``python -m admlib {states,optimize,evaluate,sweep,runs,figures}``."""
+"""Command line: ``python -m admlib {task,states,optimize,evaluate,simulate,sweep,runs,figures}``.
+
+Every subcommand is registered the same way: a module's ``add_commands(sub)`` adds its
+parsers to the argparse subparsers object and sets ``fn``, the function that runs it
+(this module's own commands are added by :func:`add_commands` below).  A command
+returns its exit status; a bad task, task file or record (``TaskError``, ``RecordError``,
+``ValueError``) is one line on stderr and exit status 2, with nothing written.
+
+A task is either a thesis shape (``--shape rect --ar 6``) or a task file (``--task
+FILE``, written by ``python -m admlib task`` or by hand; admlib/schema/task.schema.json,
+docs/run-record.md).
+
+>>> main(["states", "--shape", "rect", "--ar", "6", "--no-two-point"])  # doctest: +ELLIPSIS
+state ...
+V4-E2 ...
+0
+"""
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
-__all__ = ["main"]
+__all__ = ["main", "add_task_arguments", "task_from_args"]
+
+SWEEP_VARIANTS = ("default", "no-two-point")
 
 
 def _progress_bar(total, desc):
@@ -16,17 +35,74 @@ def _progress_bar(total, desc):
     return tqdm(total=total, desc=desc, file=sys.stderr, unit="gen", leave=False)
 
 
-def _task_from_args(a):
-    from .geometry import make_task
-    return make_task(a.shape, a.ar, a.mu)
+def add_task_arguments(p, mu_help: str = "design friction μ"):
+    """``--task FILE`` or ``--shape/--ar``, and ``--mu`` (default 0.3, or the file's μ)."""
+    from .geometry import SHAPES
+    g = p.add_argument_group("task", "a thesis shape (--shape, --ar) or a task file (--task)")
+    g.add_argument("--task", metavar="FILE", default=None,
+                   help="a task file (python -m admlib task; admlib/schema/task.schema.json)")
+    g.add_argument("--shape", choices=SHAPES, default=None)
+    g.add_argument("--ar", type=float, default=None, help="aspect ratio L/W")
+    g.add_argument("--mu", type=float, default=None,
+                   help=f"{mu_help} (default 0.3, or the task file's)")
+
+
+def task_from_args(a):
+    """The task the arguments of :func:`add_task_arguments` name (TaskError if they
+    name none, or both)."""
+    from .geometry import TaskError, make_task
+    from .records import read_task
+    if a.task is not None:
+        if a.shape is not None or a.ar is not None:
+            raise TaskError("give either --task FILE or --shape and --ar, not both")
+        task = read_task(a.task)
+        return task if a.mu is None else task.with_mu(a.mu)
+    if a.shape is None or a.ar is None:
+        raise TaskError("a task needs --shape and --ar, or --task FILE")
+    return make_task(a.shape, a.ar, 0.3 if a.mu is None else a.mu)
+
+
+def _label(task) -> str:
+    return f"{task.shape} AR {task.aspect_ratio:g} μ {task.mu:g}"
+
+
+def cmd_task(a) -> int:
+    from .records import check_task
+    task = task_from_args(a)
+    doc = check_task(task.to_json())
+    sys.stdout.write(json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    return 0
+
+
+def cmd_states(a) -> int:
+    from .contact import analyse
+    task = task_from_args(a)
+    an = analyse(task, not a.no_two_point)
+    if a.json:
+        print(json.dumps(an.to_json(), indent=1))
+        return 0
+    nc = {s: 0 for s in an.ids}
+    nv = dict(nc)
+    for s in an.constraint.ids:
+        nc[s] += 1
+    for s in an.velocity.ids:
+        nv[s] += 1
+    print(f"{'state':<14}{'kind':<10}{'delta':<38}{'theta (deg)':<22}{'n_con':>6}{'n_vel':>6}")
+    for s in an.states:
+        d = " ".join(f"[{lo:.4f},{hi:.4f}]" for lo, hi in s.delta)
+        t = f"[{math.degrees(s.theta[0]):.4f},{math.degrees(s.theta[1]):.4f}]"
+        print(f"{s.id:<14}{s.kind:<10}{d:<38}{t:<22}{nc[s.id]:>6}{nv[s.id]:>6}")
+    print(f"{len(an.states)} states, {len(an.constraint)} constraint and "
+          f"{len(an.velocity)} velocity extremals")
+    return 0
 
 
 def cmd_optimize(a) -> int:
     from .records import dumps, write_record
     from .run import GASettings, optimize
-    task = _task_from_args(a)
+    task = task_from_args(a)
     settings = GASettings(generations=a.generations) if a.generations else GASettings()
-    bar = _progress_bar(None, f"{a.shape} AR {a.ar:g} μ {a.mu:g} {a.objective}")
+    bar = _progress_bar(None, f"{_label(task)} {a.objective}")
     try:
         rec = optimize(task, a.objective, two_point=not a.no_two_point, seed=a.seed,
                        settings=settings, progress=(bar.update if bar else None))
@@ -43,44 +119,64 @@ def cmd_optimize(a) -> int:
     return 0
 
 
+def _finite_or_none(v):
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
 def cmd_evaluate(a) -> int:
-    from .records import read_record, recompute
+    """A record's admittance on its own task at another μ, or on a task file's task."""
+    from .records import read_record, read_task, recompute
     rec = read_record(a.record)
-    mu = rec["task"]["mu"] if a.mu is None else a.mu
-    if mu > rec["task"]["mu"] + 1e-12:
-        print(f"note: evaluating at μ = {mu:g} above the design friction "
-              f"{rec['task']['mu']:g}", file=sys.stderr)
+    if a.task is not None:
+        task = read_task(a.task)
+        rec = {**rec, "task": task.to_json()}
+    design = rec["task"]["mu"]
+    mu = design if a.mu is None else a.mu
+    if mu > design + 1e-12:
+        print(f"note: evaluating at μ = {mu:g} above the design friction {design:g}",
+              file=sys.stderr)
     r = recompute(rec, mu)
-    out = {"record": str(a.record), "mu": mu, "vm_worst": r["vm_worst"],
-           "min_margin": r["min_margin"],
-           "force_guided": bool(r["min_margin"] is not None
-                                and r["min_margin"] >= rec["task"]["margin_min"])}
+    m = r["min_margin"]
+    out = {"record": str(a.record), "task": a.task, "mu": mu,
+           "vm_worst": _finite_or_none(r["vm_worst"]), "min_margin": _finite_or_none(m),
+           "min_margin_kind": ("finite" if m is not None and math.isfinite(m)
+                               else "invalid" if m is not None and m < 0 else "none"),
+           "force_guided": bool(m is not None and m >= rec["task"]["margin_min"])}
     if a.json:
-        print(json.dumps(out))
-    else:
-        print(f"μ = {mu:g}: vm_worst = {r['vm_worst']:.6f}, min_margin = {r['min_margin']:.6f}"
-              f" ({'force-guided' if out['force_guided'] else 'NOT force-guided'})")
+        print(json.dumps(out, allow_nan=False))
+        return 0
+    vm = "—" if out["vm_worst"] is None else f"{out['vm_worst']:.6f}"
+    mm = {"finite": f"{m:.6f}" if out["min_margin"] is not None else "",
+          "invalid": "−∞ (a motion without a valid contact mode)",
+          "none": "— (no constraint configuration)"}[out["min_margin_kind"]]
+    print(f"μ = {mu:g}: vm_worst = {vm}, min_margin = {mm}"
+          f" ({'force-guided' if out['force_guided'] else 'NOT force-guided'})")
     return 0
 
 
-def cmd_states(argv) -> int:
-    from .contact import states_main
-    return states_main(argv)
+def _variants(text: str) -> str:
+    """``--variant`` of sweep and runs: a comma list of default, no-two-point."""
+    for v in text.split(","):
+        if v.strip() not in SWEEP_VARIANTS:
+            raise argparse.ArgumentTypeError(
+                f"variant must be one of {', '.join(SWEEP_VARIANTS)}, got {v.strip()!r}")
+    return text
 
 
-def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] == "states":
-        return cmd_states(argv[1:])
-    p = argparse.ArgumentParser(prog="python -m admlib",
-                                description="Admittance selection for force-guided assembly.")
-    sub = p.add_subparsers(dest="cmd", required=True)
-    sub.add_parser("states", help="contact states of a task (see `states --help`)")
+def add_commands(sub):
+    """Register task, states, optimize and evaluate."""
+    t = sub.add_parser("task", help="write a task file (JSON) of a thesis shape to stdout")
+    add_task_arguments(t)
+    t.set_defaults(fn=cmd_task)
+
+    s = sub.add_parser("states", help="contact states, (δ, θ) boxes and extremals of a task")
+    add_task_arguments(s)
+    s.add_argument("--no-two-point", action="store_true", help="skip two-point states")
+    s.add_argument("--json", action="store_true", help="print a JSON list")
+    s.set_defaults(fn=cmd_states)
 
     o = sub.add_parser("optimize", help="select an admittance and write its run record")
-    o.add_argument("--shape", choices=("rect", "tri", "stake"), required=True)
-    o.add_argument("--ar", type=float, required=True, help="aspect ratio L/W")
-    o.add_argument("--mu", type=float, default=0.3, help="design friction μ")
+    add_task_arguments(o)
     o.add_argument("--objective", choices=("velocity", "friction"), default="velocity")
     o.add_argument("--no-two-point", action="store_true", help="omit two-point constraints")
     o.add_argument("--seed", type=int, default=1)
@@ -88,19 +184,34 @@ def main(argv=None) -> int:
     o.add_argument("--out", default=None, help="write the record here (default: stdout)")
     o.set_defaults(fn=cmd_optimize)
 
-    e = sub.add_parser("evaluate", help="re-evaluate a record's admittance at another μ")
+    e = sub.add_parser("evaluate", help="re-evaluate a record's admittance at another μ "
+                                        "or on another task")
     e.add_argument("record")
-    e.add_argument("--mu", type=float, default=None)
-    e.add_argument("--json", action="store_true")
+    e.add_argument("--task", metavar="FILE", default=None,
+                   help="evaluate on this task file's task instead of the record's")
+    e.add_argument("--mu", type=float, default=None, help="default: the task's design μ")
+    e.add_argument("--json", action="store_true", help="print one strict JSON object")
     e.set_defaults(fn=cmd_evaluate)
 
-    from .figures import add_commands as add_fig
-    from .sweep import add_commands
-    add_commands(sub)
-    add_fig(sub)
-    from .simulate import add_commands as add_sim; add_sim(sub)
 
-    a = p.parse_args(argv)
+def parser() -> argparse.ArgumentParser:
+    from . import figures, simulate, sweep
+    p = argparse.ArgumentParser(prog="python -m admlib",
+                                description="Admittance selection for force-guided assembly.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    for register in (add_commands, simulate.add_commands, sweep.add_commands,
+                     figures.add_commands):
+        register(sub)
+    # sweep.py leaves --variant free text; a typo must not run the default variant
+    for name in ("sweep", "runs"):
+        for act in sub.choices[name]._actions:
+            if act.dest == "variant":
+                act.type = _variants
+    return p
+
+
+def main(argv=None) -> int:
+    a = parser().parse_args(sys.argv[1:] if argv is None else list(argv))
     from .geometry import TaskError
     from .records import RecordError
     try:

@@ -47,7 +47,7 @@ from .geometry import SHAPES, Task, TaskError, bound_violation, make_task
 
 __all__ = ["TOL", "N_PIECES", "ContactState", "Analysis", "enumerate_states",
            "constraint_extremals", "velocity_extremals", "certification_grid", "analyse",
-           "feasibility", "is_feasible", "single_theta_range", "states_main"]
+           "feasibility", "is_feasible", "single_theta_range"]
 
 TOL = 1e-9          # penetration depth that still counts as touching
 N_PIECES = 13       # thesis DP_constant
@@ -789,48 +789,3 @@ def analyse(task: Task, two_point: bool = True) -> Analysis:
                   velocity_extremals(task, states), two_point)
     task._cache[key] = an
     return an
-
-
-# ----------------------------------------------------------------------------
-# Command line: python -m admlib states
-# ----------------------------------------------------------------------------
-def states_main(argv: list[str]) -> int:
-    """``python -m admlib states --shape rect --ar 6 [--json]``.
-
-    >>> states_main(["--shape", "rect", "--ar", "6", "--no-two-point"])  # doctest: +ELLIPSIS
-    state ...
-    V4-E2 ...
-    0
-    """
-    ap = argparse.ArgumentParser(
-        prog="python -m admlib states",
-        description="Contact states and extremals (docs/theory.md §4, §8).")
-    ap.add_argument("--shape", choices=SHAPES, required=True)
-    ap.add_argument("--ar", type=float, required=True, help="aspect ratio L/W")
-    ap.add_argument("--mu", type=float, default=0.3)
-    ap.add_argument("--no-two-point", action="store_true", help="skip two-point states")
-    ap.add_argument("--json", action="store_true", help="print a JSON list")
-    args = ap.parse_args(argv)
-    try:
-        task = make_task(args.shape, args.ar, args.mu)
-    except TaskError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    an = analyse(task, not args.no_two_point)
-    if args.json:
-        print(json.dumps(an.to_json(), indent=1))
-        return 0
-    nc = {s: 0 for s in an.ids}
-    nv = dict(nc)
-    for s in an.constraint.ids:
-        nc[s] += 1
-    for s in an.velocity.ids:
-        nv[s] += 1
-    print(f"{'state':<14}{'kind':<10}{'delta':<38}{'theta (deg)':<22}{'n_con':>6}{'n_vel':>6}")
-    for s in an.states:
-        d = " ".join(f"[{a:.4f},{b:.4f}]" for a, b in s.delta)
-        t = f"[{math.degrees(s.theta[0]):.4f},{math.degrees(s.theta[1]):.4f}]"
-        print(f"{s.id:<14}{s.kind:<10}{d:<38}{t:<22}{nc[s.id]:>6}{nv[s.id]:>6}")
-    print(f"{len(an.states)} states, {len(an.constraint)} constraint and "
-          f"{len(an.velocity)} velocity extremals")
-    return 0

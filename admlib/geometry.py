@@ -24,7 +24,7 @@ import numpy as np
 __all__ = [
     "TaskError", "Bounds", "Task", "rect_task", "tri_task", "stake_task", "make_task",
     "custom_task", "rot2", "peg_world", "tip_world", "polygon_area", "polygon_centroid",
-    "polar_moment", "triangulate", "penetration_depth", "overlap_area", "SHAPES",
+    "polar_moment", "triangulate", "penetration_depth", "overlap_area", "mouth", "SHAPES",
     "DEFAULT_BOUNDS",
 ]
 
@@ -338,6 +338,7 @@ class Task:
             object.__setattr__(self, "tip", _axis_tip(peg))
         else:
             object.__setattr__(self, "tip", tuple(_finite("tip", v) for v in self.tip))
+        _check_fit(self)
 
     # -- derived quantities ------------------------------------------------
     @property
@@ -394,6 +395,54 @@ class Task:
     def __repr__(self):
         return (f"Task(shape={self.shape!r}, aspect_ratio={self.aspect_ratio:g}, mu={self.mu:g}, "
                 f"peg={len(self.peg)} vertices, fixed={len(self.fixed)} vertices)")
+
+
+def _inside(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Whether points lie inside a simple polygon (even-odd rule; boundary: either)."""
+    x, y = pts[:, 0, None], pts[:, 1, None]
+    a, b = poly, np.roll(poly, -1, 0)
+    up = (a[:, 1] <= y) != (b[:, 1] <= y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return (np.sum(up & (xc > x), axis=1) % 2) == 1
+
+
+def mouth(fixed, x0: float = 0.0) -> tuple[float, float]:
+    """The x-interval of the hole's mouth above ``x0``: the opening of the fixed part
+    just below the lower of its two rims (the highest points left and right of x0).
+
+    >>> mouth(rect_task(6).fixed)
+    (-2.5, 2.5)
+    """
+    f = np.asarray(fixed, float)
+    left, right = f[f[:, 0] < x0], f[f[:, 0] > x0]
+    if not len(left) or not len(right):
+        raise TaskError(f"fixed part has no material on both sides of x = {x0:g}")
+    span = float(np.ptp(f[:, 1])) or 1.0
+    y0 = min(left[:, 1].max(), right[:, 1].max()) - 1e-12 * span
+    a, b = f, np.roll(f, -1, 0)
+    up = (a[:, 1] <= y0) != (b[:, 1] <= y0)
+    xs = a[up, 0] + (y0 - a[up, 1]) * (b[up, 0] - a[up, 0]) / (b[up, 1] - a[up, 1])
+    if np.sum(xs > x0) % 2:
+        raise TaskError(f"fixed part has no opening above x = {x0:g} at its rim height {y0:.6g}")
+    lo, hi = xs[xs < x0], xs[xs > x0]
+    return (round(float(lo.max()), 9), round(float(hi.min()), 9))
+
+
+def _check_fit(task: "Task") -> None:
+    """The peg must fit its hole at the assembled pose q = (0, 0, 0), and the bounds on
+    the tip's x must lie inside the hole's mouth (the chamfer), docs/theory.md §2–§3."""
+    if float(penetration_depth(task, [0.0, 0.0, 0.0])) > 1e-9:
+        inside = np.nonzero(_inside(task.fixed, task.peg))[0]
+        where = (f"vertex V{inside[0] + 1} {task.peg[inside[0]].tolist()!r} lies inside the "
+                 "fixed part" if len(inside) else "the peg overlaps the fixed part")
+        raise TaskError(f"peg does not fit the hole at the assembled pose q = (0, 0, 0): {where}"
+                        " (is the peg wider than its hole?)")
+    lo, hi = mouth(task.fixed, task.tip[0])
+    x0, x1 = task.bounds.x_tip
+    if x0 < lo or x1 > hi:
+        raise TaskError(f"bounds.x_tip [{x0:g}, {x1:g}] reach outside the chamfer: the hole's "
+                        f"mouth spans x in [{lo:g}, {hi:g}]")
 
 
 def _axis_tip(peg: np.ndarray) -> tuple:

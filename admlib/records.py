@@ -30,13 +30,13 @@ from pathlib import Path
 import numpy as np
 
 from .configs import ConfigSet
-from .geometry import Task
+from .geometry import Task, TaskError
 from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
 from .reduction import constraint_margins
 
 __all__ = ["SCHEMA", "RecordError", "check_record", "check_task", "validator", "read_record",
-           "write_record", "recompute", "task_key", "dumps"]
+           "read_task", "write_record", "recompute", "task_key", "dumps"]
 
 SCHEMA = "admlib.run/1"
 SCHEMA_FILES = ("run-record", "task")       # admlib/schema/<name>.schema.json
@@ -304,6 +304,31 @@ def read_record(path) -> dict:
         return check_record(rec)
     except RecordError as e:
         raise RecordError(f"{path}: {e}") from None
+
+
+def read_task(path) -> Task:
+    """Read a task file (docs/run-record.md, ``task``): JSON valid against
+    ``task.schema.json`` whose polygons and bounds make a :class:`admlib.geometry.Task`.
+    Any fault is one RecordError or TaskError naming the file and the field or vertex.
+
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "t.json"
+    >>> _ = f.write_text('{"shape": "rect"}')
+    >>> read_task(f)                                  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    admlib.records.RecordError: .../t.json: task aspect_ratio is missing
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise RecordError(f"{path}: unreadable task file ({e})") from None
+    try:
+        check_task(doc)
+        return Task.from_json(doc)
+    except (RecordError, TaskError) as e:
+        raise type(e)(f"{path}: {e}") from None
 
 
 def task_key(task_json: dict, objective: str, options: dict) -> str:

@@ -288,35 +288,6 @@ def test_analyse_is_cached():
 
 
 # ---------------------------------------------------------------------------
-# Command line
-# ---------------------------------------------------------------------------
-def test_states_main_table(capsys):
-    assert C.states_main(["--shape", "tri", "--ar", "3"]) == 0
-    out = capsys.readouterr().out
-    for sid in TRI3:
-        assert sid in out
-
-
-def test_states_main_json(capsys):
-    assert C.states_main(["--shape", "rect", "--ar", "6", "--json"]) == 0
-    data = json.loads(capsys.readouterr().out)
-    assert [d["id"] for d in data] == RECT6
-    for d in data:
-        assert set(d) == {"id", "kind", "delta", "theta", "extremals"}
-        assert len(d["delta"]) == (1 if d["kind"] == "single" else 2)
-        assert all(len(x) == 2 for x in d["delta"]) and len(d["theta"]) == 2
-        assert all(e["use"] in ("constraint", "velocity") and len(e["q"]) == 3
-                   for e in d["extremals"])
-
-
-def test_states_main_bad_input(capsys):
-    assert C.states_main(["--shape", "rect", "--ar", "-1"]) == 2
-    assert "aspect_ratio" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        C.states_main(["--shape", "hexagon", "--ar", "3"])
-
-
-# ---------------------------------------------------------------------------
 # Drawing
 # ---------------------------------------------------------------------------
 def test_drawing_helpers_return_axes():

@@ -2,6 +2,7 @@
 
     python -m admlib simulate --shape rect --ar 6 --mu 0.3 \\
         [--admittance velocity|friction|rcc|identity|RECORD] [--starts N] [--seed S] [--json]
+    python -m admlib simulate --task FILE ...
 
 Starts are drawn uniformly over the misalignment bounds (tip x, tip height, θ) with
 ``numpy.random.default_rng(seed)``, keeping those that do not penetrate the fixed part.
@@ -15,7 +16,7 @@ import time
 
 import numpy as np
 
-from ..geometry import make_task, penetration_depth, rot2
+from ..geometry import penetration_depth, rot2
 from .admittances import KINDS, admittance
 from .core import OUTCOMES, simulate
 
@@ -73,7 +74,9 @@ def summary(res) -> dict:
 
 
 def cmd_simulate(a) -> int:
-    task = make_task(a.shape, a.ar, a.mu)
+    from ..cli import task_from_args
+    task = task_from_args(a)
+    a.shape, a.ar, a.mu = task.shape, task.aspect_ratio, task.mu
     A = admittance(task, a.admittance)
     t0 = time.perf_counter()
     q = random_starts(task, a.starts, np.random.default_rng(a.seed))
@@ -103,9 +106,8 @@ def cmd_simulate(a) -> int:
 def add_commands(sub):
     """Register ``simulate`` on an argparse subparsers object (see admlib.cli)."""
     p = sub.add_parser("simulate", help="insertion rollouts of one task under one admittance")
-    p.add_argument("--shape", choices=("rect", "tri", "stake"), required=True)
-    p.add_argument("--ar", type=float, required=True, help="aspect ratio L/W")
-    p.add_argument("--mu", type=float, default=0.3, help="friction μ of the task")
+    from ..cli import add_task_arguments
+    add_task_arguments(p, "friction μ of the task")     # --task FILE or --shape/--ar, --mu
     p.add_argument("--admittance", default="velocity",
                    help=f"{'|'.join(KINDS)} or the path of a run record (default velocity)")
     p.add_argument("--starts", type=int, default=1000)
