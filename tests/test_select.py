@@ -315,3 +315,36 @@ def test_friction_mu_max_beats_every_known_admittance():
         assert np.all(valid) and np.all(m >= task.margin_min), mu
     m, valid = constraint_margins(Af[None], task, an.constraint, mf + 2e-3)
     assert not (np.all(valid) and np.all(m >= task.margin_min))
+
+
+# ---------------------------------------------------------------------------
+# Against a generic global optimiser where the constraints bind
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("shape,ar,mu", [("rect", 2.0, 0.7)])
+def test_selection_is_not_beaten_by_differential_evolution(shape, ar, mu):
+    """SciPy's differential evolution (population 40 per parameter, penalty 100 × summed
+    violation) on the selection's own final constraint set: the certified worst Vm is
+    never more than 0.5 % above DE's feasible optimum (benchmarks/bench_binding.py runs
+    six such tasks)."""
+    from scipy.optimize import differential_evolution
+    from admlib.selection.problem import BOUND_HI, BOUND_LO
+    rec = optimize(make_task(shape, ar, mu), "velocity", seed=1)
+    assert rec["result"]["status"] == "optimal"
+    assert rec["result"]["vm_worst"] > rec["result"]["vm_lower_bound"] * 1.001   # binding
+    task = make_task(shape, ar, mu)
+    ext = rec["extremals"]
+    cs = ConfigSet.from_ids(task, [e["state"] for e in ext], [e["q"] for e in ext],
+                            [e["use"] for e in ext])
+    vel = np.array([e["use"] == "velocity" for e in ext])
+    pr = Problem(task, cs.subset(np.nonzero(~vel)[0]), cs.subset(np.nonzero(vel)[0]), mu)
+
+    def f(x):
+        ev = evaluate(np.atleast_2d(x.T), pr)
+        return ev.worst + 100.0 * ev.violation
+
+    res = differential_evolution(f, list(zip(BOUND_LO, BOUND_HI)), popsize=40, seed=0,
+                                 vectorized=True, updating="deferred", maxiter=600,
+                                 tol=1e-10, polish=False)
+    ev = evaluate(res.x[None], pr)
+    assert ev.feasible[0]                      # DE finds the feasible set on this task
+    assert rec["result"]["vm_worst"] <= 1.005 * float(ev.worst[0])
