@@ -23,6 +23,9 @@ test: $(STAMP)
 figures: $(STAMP)
 	$(VPY) -m admlib figures $(if $(RECOMPUTE),--recompute,)
 
+book: $(STAMP)
+	$(VPY) -m admlib book
+
 runs: $(STAMP)
 	$(VPY) -m admlib runs
 

@@ -1,4 +1,5 @@
-"""Command line: ``python -m admlib {task,states,optimize,evaluate,simulate,sweep,runs,figures}``.
+"""Command line: ``python -m admlib {task,states,optimize,evaluate,simulate,rollouts,sweep,runs,
+figures,book}``.
 
 Every subcommand is registered the same way: a module's ``add_commands(sub)`` adds its
 parsers to the argparse subparsers object and sets ``fn``, the function that runs it
@@ -195,12 +196,12 @@ def add_commands(sub):
 
 
 def parser() -> argparse.ArgumentParser:
-    from . import figures, simulate, sweep
+    from . import book, figures, simulate, sweep
     p = argparse.ArgumentParser(prog="python -m admlib",
                                 description="Admittance selection for force-guided assembly.")
     sub = p.add_subparsers(dest="cmd", required=True)
     for register in (add_commands, simulate.add_commands, sweep.add_commands,
-                     figures.add_commands):
+                     figures.add_commands, book.add_commands):
         register(sub)
     # sweep.py leaves --variant free text; a typo must not run the default variant
     for name in ("sweep", "runs"):

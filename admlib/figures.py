@@ -48,7 +48,7 @@ from .metric import ideal_twist, velocity_metric     # noqa: E402
 from .motion import resolve_motion                   # noqa: E402
 
 __all__ = ["REPO", "FIGURES_DIR", "BUILD_DIR", "NOTEBOOKS_DIR", "SMOKE_AR", "SMOKE_GENERATIONS",
-           "Row", "manifest_rows", "manifest_markdown", "save", "Runs", "load_runs",
+           "Row", "manifest_rows", "manifest_markdown", "figure", "Show", "save", "Runs", "load_runs",
            "smoke_specs", "shape_specs", "add_commands", "run_notebooks"]
 
 REPO = Path(__file__).resolve().parent.parent
@@ -190,6 +190,52 @@ def manifest_markdown() -> str:
     lines += ["", "Omitted:", ""]
     lines += [f"- Fig {n}: {why}." for n, why in _OMITTED]
     return "\n".join(lines) + "\n"
+
+
+def figure(key: str, shape: str | None = None) -> Row:
+    """The manifest row a notebook names: a thesis figure number (``"2.1"``, ``"A.4"``),
+    or, in a shape chapter, the figure's slug in that shape's chapter
+    (``figure("admittance-mu03", "tri")`` is fig 4.4, ``fig-4-4-admittance-mu03-tri``).
+    The row's ``stem`` is the figure's stable identifier: its file name in ``figures/``
+    and its anchor in the book (``build/book/<notebook>.html#<stem>``).
+
+    >>> figure("3.4").stem, figure("admittance-mu03", "tri").number
+    ('fig-3-4-admittance-mu03-rect', '4.4')
+    """
+    rows = manifest_rows()
+    if shape is None:
+        hit = [r for r in rows if r.number == key]
+    else:
+        if shape not in CHAPTER:
+            raise ValueError(f"shape must be one of {', '.join(SHAPES)}, got {shape!r}")
+        pre = f"fig-{CHAPTER[shape]}-"
+        hit = [r for r in rows if r.stem.startswith(pre)
+               and r.stem[len(pre):].split("-", 1)[-1] == f"{key}-{shape}"]
+    if len(hit) != 1:
+        where = f"chapter {CHAPTER[shape]} ({shape})" if shape else "the manifest"
+        raise KeyError(f"no figure {key!r} in {where} (admlib.figures.manifest_rows)")
+    return hit[0]
+
+
+class Show:
+    """The notebooks' one display helper: ``show = Show(figures_dir[, shape])``, then
+    ``show(fig, "2.1")`` (or ``show(fig, "vm")`` in a shape chapter) saves the figure under
+    its manifest name (:func:`save`) and displays it with its number, caption and
+    identifier, anchored at the stem."""
+
+    def __init__(self, figures_dir=FIGURES_DIR, shape: str | None = None):
+        self.figures_dir, self.shape = Path(figures_dir or FIGURES_DIR), shape
+
+    def __call__(self, fig, key: str) -> Row:
+        from html import escape
+
+        from IPython.display import HTML, Image, display
+        row = figure(key, self.shape)
+        png = save(fig, row.stem, self.figures_dir)[0]
+        display(Image(filename=str(png), width=640))
+        display(HTML(f'<p id="{row.stem}" class="admlib-figure"><b>Fig {row.number}</b> · '
+                     f'{escape(row.caption)} · <code>{row.stem}</code></p>'))
+        return row
 
 
 _STEMS = None
@@ -1706,10 +1752,14 @@ def notebook_parameters(nb: Path) -> set:
 
 
 def run_notebooks(names=None, *, data_dir=None, figures_dir=FIGURES_DIR, out_dir=None,
-                  smoke=False, recompute=False, allow_missing=False, jobs=2, log=print) -> dict:
+                  smoke=False, recompute=False, allow_missing=False, jobs=2, log=print,
+                  parameters=None) -> dict:
     """Execute the chapter notebooks with papermill; return {notebook: seconds}.
 
-    Notebooks run ``jobs`` at a time (each in its own kernel)."""
+    Every notebook gets ``data_dir``, ``figures_dir``, ``smoke``, ``recompute`` and
+    ``allow_missing`` (and ``parameters``, extra ones); a parameter its parameters cell
+    does not declare is a ValueError, before any kernel starts.  Notebooks run ``jobs``
+    at a time (each in its own kernel)."""
     import papermill as pm
     from concurrent.futures import ThreadPoolExecutor
     out_dir = Path(out_dir or (BUILD_DIR / "notebooks"))
@@ -1717,6 +1767,15 @@ def run_notebooks(names=None, *, data_dir=None, figures_dir=FIGURES_DIR, out_dir
     nbs = notebooks(names)
     if smoke and data_dir is None:
         data_dir = SMOKE_CACHE
+    want = {"data_dir": str(data_dir) if data_dir else "", "figures_dir": str(figures_dir),
+            "smoke": bool(smoke), "recompute": bool(recompute), "allow_missing": bool(allow_missing),
+            **(parameters or {})}
+    for nb in nbs:
+        undeclared = sorted(set(want) - notebook_parameters(nb))
+        if undeclared:
+            raise ValueError(f"{nb.name} does not declare the parameters {', '.join(undeclared)} "
+                             "in its parameters cell")
+
     if smoke or recompute:                # compute the missing runs once, up front, in parallel
         for s in SHAPES:
             load_runs(s, data_dir, smoke=smoke, recompute=recompute, allow_missing=allow_missing)
@@ -1732,11 +1791,8 @@ def run_notebooks(names=None, *, data_dir=None, figures_dir=FIGURES_DIR, out_dir
 
     def one(nb):
         t = time.perf_counter()
-        want = {"data_dir": str(data_dir) if data_dir else "", "figures_dir": str(figures_dir),
-                "smoke": bool(smoke), "recompute": bool(recompute), "allow_missing": bool(allow_missing)}
-        have = notebook_parameters(nb)
         pm.execute_notebook(str(nb), str(out_dir / nb.name), kernel_name="python3",
-                            parameters={k: v for k, v in want.items() if k in have},
+                            parameters=want,
                             cwd=str(REPO), progress_bar=False, log_output=False)
         dt = time.perf_counter() - t
         log(f"{nb.stem}: {dt:.1f} s")

@@ -158,7 +158,12 @@ def test_source_notebooks_are_clean_and_parameterised(nb):
         assert not c.get("outputs") and c.get("execution_count") is None, "committed with outputs"
         for m in re.finditer(r"^\s*def \w+\(.*?(?=^\S|\Z)", c.source, re.M | re.S):
             assert m.group(0).count("\n") <= 4, "notebooks hold no long functions"
-    # every figure the notebook saves is a manifest row of that notebook, and vice versa
-    saved = set(re.findall(r'"(fig-[A-D0-9]+-[0-9]+-[^"]+)"', "\n".join(c.source for c in code)))
-    mine = {r.stem for r in F.manifest_rows() if r.notebook == nb.stem}
-    assert saved == mine
+    # every figure the notebook shows is a manifest row of that notebook, and vice versa:
+    # one show(fig, key) per figure, the key a manifest number or the shape chapter's slug
+    src = "\n".join(c.source for c in code)
+    assert "F.save(" not in src and "lambda" not in src and '"fig-' not in src
+    shape = re.search(r'^shape = "(\w+)"', code[0].source, re.M)
+    keys = re.findall(r'^\s*show\(.*, "([^"]+)"\)\s*$', src, re.M)
+    shown = [F.figure(k, shape.group(1) if shape else None).stem for k in keys]
+    mine = [r.stem for r in F.manifest_rows() if r.notebook == nb.stem]
+    assert sorted(shown) == sorted(mine)
