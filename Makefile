@@ -17,6 +17,9 @@ $(STAMP): environment.txt pyproject.toml
 
 venv: $(STAMP)
 
+lint: $(STAMP)
+	$(VENV)/bin/ruff check admlib tests benchmarks examples notebooks
+
 test: $(STAMP)
 	MPLBACKEND=Agg $(VPY) -m pytest $(PYTEST_ARGS)
 

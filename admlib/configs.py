@@ -119,7 +119,7 @@ def single_config(task: Task, state_id: str, delta, theta) -> np.ndarray:
 
     >>> from admlib.geometry import rect_task
     >>> single_config(rect_task(6), "V4-E2", 0.0, 0.0).tolist()   # V2 at the left mouth
-    [-0.05, 0.0, 0.0]
+    [-0.050000000000000044, 0.0, 0.0]
     """
     (c,) = parse_state(task, state_id)
     delta, theta = np.broadcast_arrays(np.asarray(delta, float), np.asarray(theta, float))

@@ -34,16 +34,13 @@ strictly inside its edge.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .configs import ConfigSet, Contact, edge_length, parse_state
-from .geometry import SHAPES, Task, TaskError, bound_violation, make_task
+from .configs import ConfigSet, Contact, parse_state
+from .geometry import Task, bound_violation
 
 __all__ = ["TOL", "N_PIECES", "ContactState", "Analysis", "enumerate_states",
            "constraint_extremals", "velocity_extremals", "certification_grid", "analyse",

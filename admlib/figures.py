@@ -25,9 +25,7 @@ Units: lengths in peg widths W, Vm in units of the nominal speed, angles in degr
 """
 from __future__ import annotations
 
-import argparse
 import math
-import os
 import sys
 import time
 from collections import Counter
@@ -1634,7 +1632,7 @@ def comparison_markdown(runs: Runs) -> str:
     c = comparison(runs)
     long = "AR ≥ 10" if not runs.smoke else "the longest smoke pegs"
     rows = [(f"worst Vm plateau, μ {mu} ({long})", th["plateau"][mu], c[f"plateau {mu}"]) for mu in MUS]
-    rows += [(f"lower bound LB, long pegs", "— (not computed)", c["lb plateau 0.3"]),
+    rows += [("lower bound LB, long pegs", "— (not computed)", c["lb plateau 0.3"]),
              ("dominating states (AR ≥ 2, all μ)", th["dominating"], c["dominating"]),
              ("discontinuity", th["discontinuity"],
               f"two-point states from {c['two-point from']}; μ 0.3: {c['jump']}; two-point constraints "

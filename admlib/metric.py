@@ -131,7 +131,7 @@ def ideal_twist(task_or_peg, q) -> np.ndarray:
 
     >>> from admlib.geometry import rect_task
     >>> ideal_twist(rect_task(6), [0.0, 2.0, 0.0]).round(12).tolist()
-    [0.0, -1.0, 0.0]
+    [0.0, -1.0, -0.0]
     """
     peg = task_or_peg.peg if isinstance(task_or_peg, Task) else np.asarray(task_or_peg, float)
     g = polygon_centroid(peg)
@@ -156,7 +156,7 @@ def rms_misalignment(task: Task, q) -> np.ndarray:
 
     >>> from admlib.geometry import rect_task
     >>> float(rms_misalignment(rect_task(6), [0.3, 0.4, 0.0]))
-    0.5
+    0.4999999999999999
     """
     g = polygon_centroid(task.peg)
     S = second_moments(task.peg)

@@ -56,7 +56,7 @@ def contact_wrenches(points, normals):
 
     >>> wn, wt = contact_wrenches([0.5, -1.0], [-1.0, 0.0])
     >>> wn.tolist(), wt.tolist()
-    ([-1.0, 0.0, -1.0], [0.0, -1.0, -0.5])
+    ([-1.0, 0.0, -1.0], [-0.0, -1.0, -0.5])
     """
     n = np.asarray(normals, float)
     tang = np.stack([-n[..., 1], n[..., 0]], -1)

@@ -1,5 +1,4 @@
 """Contact states, feasible sets and extremals (docs/theory.md §4, §8; issue 3)."""
-import json
 import math
 
 import numpy as np
@@ -7,8 +6,8 @@ import pytest
 
 from admlib import contact as C
 from admlib.configs import parse_state, single_config, two_point_config
-from admlib.geometry import (make_task, overlap_area, peg_world, penetration_depth,
-                             rect_task, rot2, stake_task, tri_task)
+from admlib.geometry import (overlap_area, peg_world, penetration_depth,
+                             rect_task, stake_task, tri_task)
 
 RECT6 = ["V4-E2", "V7-E4", "E3-V3", "E4-V3", "E6-V4", "E7-V4",
          "V4-E2 E6-V4", "V7-E4 E4-V3"]

@@ -1,6 +1,5 @@
 """Plotting helpers of admlib.figures: reproducible saving, labels, the manifest, notebooks."""
 import hashlib
-import json
 import re
 from pathlib import Path
 
@@ -167,3 +166,21 @@ def test_source_notebooks_are_clean_and_parameterised(nb):
     shown = [F.figure(k, shape.group(1) if shape else None).stem for k in keys]
     mine = [r.stem for r in F.manifest_rows() if r.notebook == nb.stem]
     assert sorted(shown) == sorted(mine)
+
+
+def test_run_notebooks_refuses_undeclared_parameters(tmp_path):
+    with pytest.raises(ValueError, match="01-introduction.ipynb does not declare the parameters "
+                                         "bogus in its parameters cell"):
+        F.run_notebooks(["01"], figures_dir=tmp_path, out_dir=tmp_path, allow_missing=True,
+                        parameters={"bogus": 1})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_figure_keys_resolve_to_one_manifest_row():
+    assert F.figure("2.1").stem == "fig-2-1-flowchart"
+    assert F.figure("vm", "stake").stem == "fig-5-11-vm-stake"
+    assert F.figure("velocity-detail", "rect").number == "3.13"
+    with pytest.raises(KeyError, match="no figure 'velocity-detail' in chapter 4"):
+        F.figure("velocity-detail", "tri")
+    with pytest.raises(KeyError, match="no figure '9.9'"):
+        F.figure("9.9")

@@ -38,7 +38,8 @@ def test_rect_vertices(L):
     a = 0.55
     _exact(t.fixed, _fixed(L, a, [(-a, -L), (a, -L)]))
     assert len(t.fixed) == 10
-    _exact(t.fixed[3], (-a, 0)) and _exact(t.fixed[6], (a, 0))        # V4, V7 mouth corners
+    _exact(t.fixed[3], (-a, 0))                                        # V4, mouth corner
+    _exact(t.fixed[6], (a, 0))                                         # V7, mouth corner
     assert t.tip == (0.0, -L) and t.length == L and t.y_assembled == 0.1
 
 

@@ -6,12 +6,11 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from admlib.records import read_record
-from admlib.sweep import RunSpec, grid_specs, parse_range, record_path, run_sweep, thesis_specs
+from admlib.sweep import grid_specs, parse_range, record_path, run_sweep, thesis_specs
 
 GEN = 6          # GA generations: enough to exercise everything, quick to run
 
