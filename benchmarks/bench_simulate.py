@@ -1,14 +1,26 @@
-"""Benchmark: insertion rollouts per second for one task (issue 10).
+"""Benchmark: insertion rollouts per second for one task, and the whole Monte Carlo set's
+wall time on two cores (issue 10).
 
 Run: ``.venv/bin/python benchmarks/bench_simulate.py [--shape rect --ar 6 --mu 0.3]
-[--admittance velocity] [--starts 1000] [--repeat 3]``.  Target: 1,000 rollouts of one
-task in under 10 s on one core.  Prints the median and best wall time over the repeats
-(a fresh batch of starts, the same seed, each time) and the outcome counts.
+[--admittance velocity] [--starts 1000] [--repeat 3] [--set-workers 2] [--no-set]``.
+
+- **One task.** Target: 1,000 rollouts of one task in under 10 s on one core.  Prints
+  the median and best wall time over the repeats (a fresh batch of starts, the same
+  seed, each time) and the outcome counts.
+- **The set** (:func:`admlib.simulate.montecarlo.mc_specs`: 3 shapes × AR 2, 6, 12 ×
+  μ 0.3, 0.7 × 4 admittances, 1,000 starts each, 72,000 rollouts) computed from
+  scratch into a temporary folder (the run records read from ``data/runs``) on a local
+  pool of ``--set-workers`` processes.  Target: under 10 minutes on two cores.  Its
+  cache files are discarded; ``make rollouts`` writes the committed ones.
 """
 import argparse
 import os
+import shutil
 import statistics
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")          # one core
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -17,19 +29,11 @@ import numpy as np  # noqa: E402
 
 from admlib.geometry import make_task  # noqa: E402
 from admlib.simulate import random_starts, simulate  # noqa: E402
-from admlib.simulate.admittances import admittance  # noqa: E402
+from admlib.simulate.admittances import DATA_DIR, admittance  # noqa: E402
+from admlib.simulate.montecarlo import mc_specs, run_rollouts  # noqa: E402
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--shape", default="rect")
-    ap.add_argument("--ar", type=float, default=6.0)
-    ap.add_argument("--mu", type=float, default=0.3)
-    ap.add_argument("--admittance", default="velocity")
-    ap.add_argument("--starts", type=int, default=1000)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--repeat", type=int, default=3)
-    a = ap.parse_args()
+def one_task(a):
     task = make_task(a.shape, a.ar, a.mu)
     A = admittance(task, a.admittance)
     times = []
@@ -46,6 +50,43 @@ def main():
     print(f"  outcomes    {res.counts()}")
     print(f"  steps/path  mean {res.steps.mean():.0f}, max {res.steps.max()}; "
           f"events/path mean {res.events.mean():.1f}")
+
+
+def whole_set(a):
+    specs = mc_specs(starts=a.set_starts)
+    tmp = Path(tempfile.mkdtemp(prefix="bench-rollouts-"))
+    try:
+        (tmp / "runs").symlink_to(Path(a.data_dir).resolve() / "runs", target_is_directory=True)
+        t0 = time.perf_counter()
+        c = run_rollouts(specs, tmp, workers=a.set_workers, progress=sys.stderr.isatty(),
+                         log=lambda m: print(m, file=sys.stderr))
+        wall = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(tmp)
+    n = len(specs) * a.set_starts
+    print(f"Monte Carlo set: {len(specs)} rollout sets × {a.set_starts} starts = {n:,} rollouts "
+          f"on {a.set_workers} worker processes ({c['done']} done, {c['failed']} failed)")
+    print(f"  wall time   {wall:.1f} s = {wall / 60:.2f} min (target < 10 min on two cores)")
+    print(f"  rate        {n / wall:.0f} rollouts/s")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--shape", default="rect")
+    ap.add_argument("--ar", type=float, default=6.0)
+    ap.add_argument("--mu", type=float, default=0.3)
+    ap.add_argument("--admittance", default="velocity")
+    ap.add_argument("--starts", type=int, default=1000)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--set-workers", type=int, default=2)
+    ap.add_argument("--set-starts", type=int, default=1000)
+    ap.add_argument("--data-dir", default=str(DATA_DIR), help="where the run records are")
+    ap.add_argument("--no-set", action="store_true", help="skip the whole-set timing")
+    a = ap.parse_args()
+    one_task(a)
+    if not a.no_set:
+        whole_set(a)
 
 
 if __name__ == "__main__":

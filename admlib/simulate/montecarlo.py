@@ -136,7 +136,7 @@ def resolve_admittance(spec: RolloutSpec, data_dir=DATA_DIR) -> tuple[list, str]
     A = admittance(task, spec.admittance, data_dir)
     if spec.admittance in ("velocity", "friction"):
         p, _ = selected_record(task, spec.admittance, data_dir)
-        src = Path(p).resolve().relative_to(Path(data_dir).resolve()).as_posix()
+        src = Path(p).relative_to(Path(data_dir)).as_posix()      # runs/<shape>/<objective>/…
     else:
         src = spec.admittance
     return np.asarray(A, float).tolist(), src

@@ -1,0 +1,459 @@
+"""The Monte Carlo rollouts for the insertion chapter (notebooks/08-insertion.ipynb):
+loading, per-task statistics, the examples the figures draw, and the prose tables.
+
+Every number the chapter states comes from here, computed from the cached per-path
+columns (:mod:`admlib.simulate.montecarlo`) or from paths re-simulated from their
+cached starts.  Times are in nominal-speed units, lengths in peg widths W.
+
+- **Fair times.** Starts are drawn at random heights up to 24.5 W above the hole, so
+  the time from the start is mostly free fall, the same for every admittance from the
+  same start.  The tables give it (``time``) and the time from the first contact
+  (``from contact``); the paired comparison uses the starts both admittances assembled.
+- **Certified.** A selected admittance is certified on a task when its run record is
+  optimal with no certification violation and its design covers the task's μ (the
+  velocity record's μ is the task's; the friction record's μ_max ≥ μ).
+"""
+from __future__ import annotations
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .admittances import DATA_DIR, KINDS, rcc_admittance
+from .core import OUTCOMES, simulate
+from .montecarlo import (_starts_digest, columns, load_rollouts, mc_specs, run_rollouts,
+                         spec_starts, summary_row)
+
+__all__ = ["SMOKE_AR", "SMOKE_STARTS", "PATH_AR", "PATH_MU", "MonteCarlo", "load",
+           "setting_markdown", "success_markdown", "speed_markdown", "speed_table", "force_markdown",
+           "failures", "failures_markdown", "excursions", "excursions_markdown",
+           "rcc_sensitivity", "rcc_markdown", "strip_starts"]
+
+SMOKE_AR = (3.0, 6.0)        # AR of the smoke run cache (admlib.figures.SMOKE_AR)
+SMOKE_STARTS = 24
+PATH_AR, PATH_MU = 6.0, 0.3  # the task of the path strips and the animations
+NAMES = {"velocity": "velocity-selected", "friction": "friction-selected", "rcc": "RCC",
+         "identity": "identity"}
+
+
+class MonteCarlo:
+    """The cached rollout documents of a set of specs, keyed (shape, AR, μ, kind)."""
+
+    def __init__(self, pairs, data_dir, smoke=False):
+        self.data_dir = Path(data_dir)
+        self.smoke = smoke
+        self.docs = {(s.shape, s.ar, s.mu, s.admittance): d for s, d in pairs}
+        # the starts the files were made from (their count and seed, not the request's)
+        self.specs = {(s.shape, s.ar, s.mu, s.admittance):
+                      replace(s, starts=d["starts"]["n"], seed=d["starts"]["seed"]) for s, d in pairs}
+        self._cols, self._rec, self._paths, self._starts = {}, {}, {}, {}
+
+    def __len__(self):
+        return len(self.docs)
+
+    def _axis(self, i):
+        return tuple(sorted({k[i] for k in self.docs}, key=lambda v: (
+            ("rect", "tri", "stake").index(v) if i == 0 else KINDS.index(v) if i == 3 else v)))
+
+    shapes = property(lambda self: self._axis(0))
+    ars = property(lambda self: self._axis(1))
+    mus = property(lambda self: self._axis(2))
+    kinds = property(lambda self: self._axis(3))
+
+    def tasks(self):
+        return sorted({k[:3] for k in self.docs}, key=lambda k: (self.shapes.index(k[0]), k[1], k[2]))
+
+    def has(self, shape, ar, mu, kind):
+        return (shape, ar, mu, kind) in self.docs
+
+    def cols(self, shape, ar, mu, kind) -> dict:
+        key = (shape, ar, mu, kind)
+        if key not in self._cols:
+            self._cols[key] = columns(self.docs[key])
+        return self._cols[key]
+
+    def row(self, shape, ar, mu, kind) -> dict:
+        return summary_row(self.docs[(shape, ar, mu, kind)])
+
+    def rows(self) -> list[dict]:
+        return [summary_row(d) for d in self.docs.values()]
+
+    def record(self, shape, ar, mu, kind):
+        """The run record a selected kind's A came from (None for rcc and identity)."""
+        key = (shape, ar, mu, kind)
+        if kind not in ("velocity", "friction"):
+            return None
+        if key not in self._rec:
+            from ..records import read_record
+            self._rec[key] = read_record(self.data_dir / self.docs[key]["admittance"]["source"])
+        return self._rec[key]
+
+    def certified(self, shape, ar, mu, kind) -> bool:
+        rec = self.record(shape, ar, mu, kind)
+        if rec is None or rec["result"]["status"] != "optimal":
+            return False
+        if rec.get("certification", {}).get("violations", 1):
+            return False
+        if kind == "velocity":
+            return abs(rec["task"]["mu"] - mu) < 1e-9
+        return rec["result"]["mu_max"] >= mu - 1e-9
+
+    def vm_at(self, shape, ar, mu, kind):
+        """Worst Vm of a selected kind's A at the task's μ over its record's
+        configurations (:func:`admlib.records.recompute`)."""
+        rec = self.record(shape, ar, mu, kind)
+        if rec is None:
+            return None
+        if abs(rec["task"]["mu"] - mu) < 1e-9:
+            return rec["result"]["vm_worst"]
+        from ..records import recompute
+        return recompute(rec, mu)["vm_worst"]
+
+    def starts(self, shape, ar, mu) -> np.ndarray:
+        key = (shape, ar, mu)
+        if key not in self._starts:
+            k, spec = next((k, s) for k, s in self.specs.items() if k[:3] == key)
+            q = spec_starts(spec)
+            if _starts_digest(q) != self.docs[k]["starts"]["digest"]:
+                raise ValueError(f"the starts of {spec.label()} do not reproduce the cached "
+                                 f"ones (digest); recompute with `make rollouts`")
+            self._starts[key] = q
+        return self._starts[key]
+
+    def path(self, shape, ar, mu, kind, k):
+        """The recorded path of start k (re-simulated with the cached A and settings):
+        a dict of ``time``, ``q``, ``state`` with the run's outcome and reason."""
+        key = (shape, ar, mu, kind, int(k))
+        if key not in self._paths:
+            d = self.docs[key[:4]]
+            spec = self.specs[key[:4]]
+            st = {k2: v for k2, v in d["settings"].items() if k2 != "record"}
+            r = simulate(spec.task(), np.array(d["admittance"]["matrix"]),
+                         self.starts(shape, ar, mu)[int(k)][None], record=True, **st)
+            p = dict(r.paths[0])
+            p.update(outcome=r.outcomes[0], reason=r.reason[0], states=r.states[0],
+                     left=bool(r.left_bounds[0]), task=spec.task(), kind=kind, k=int(k))
+            self._paths[key] = p
+        return self._paths[key]
+
+
+def load(data_dir=None, *, smoke=False, recompute=False, allow_missing=False, log=None):
+    """The chapter's rollouts.  ``smoke``: AR :data:`SMOKE_AR`, :data:`SMOKE_STARTS`
+    starts, computed here into the smoke run cache (its runs computed too, through
+    :func:`admlib.figures.load_runs`); otherwise the full set from ``data_dir``
+    (default data/), computed if ``recompute``, missing files skipped if
+    ``allow_missing`` and an error naming them and ``make rollouts`` otherwise."""
+    log = log or (lambda m: None)
+    if smoke:
+        from .. import figures
+        data_dir = Path(data_dir) if data_dir else figures.SMOKE_CACHE
+        for s in ("rect", "tri", "stake"):
+            figures.load_runs(s, data_dir, smoke=True)
+        specs = mc_specs(ars=SMOKE_AR, starts=SMOKE_STARTS)
+        with ThreadPoolExecutor(max_workers=1) as ex:
+            run_rollouts(specs, data_dir, executor=ex, progress=False, log=log)
+    else:
+        data_dir = Path(data_dir) if data_dir else DATA_DIR
+        specs = mc_specs()
+        if recompute:
+            run_rollouts(specs, data_dir, log=log)
+    pairs = load_rollouts(specs, data_dir, missing="skip" if allow_missing else "raise")
+    return MonteCarlo(pairs, data_dir, smoke)
+
+
+# ----------------------------------------------------------------------------
+# Tables and prose
+# ----------------------------------------------------------------------------
+def _f(v, d=2):
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{d}f}"
+
+
+def _pct(v):
+    return "—" if v is None else f"{100 * v:.1f} %"
+
+
+def success_markdown(mc: MonteCarlo) -> str:
+    """Assembled share per task and admittance, and the best kind per task."""
+    kinds = mc.kinds
+    head = "| task | " + " | ".join(NAMES[k] for k in kinds) + " |"
+    lines = [head, "|" + " --- |" * (len(kinds) + 1)]
+    best = {k: 0 for k in kinds}
+    for t in mc.tasks():
+        rates = {k: mc.row(*t, k)["success_rate"] for k in kinds if mc.has(*t, k)}
+        top = max(rates.values())
+        for k, v in rates.items():
+            best[k] += v >= top - 1e-12
+        lines.append(f"| {t[0]} AR {t[1]:g} μ {t[2]:g} | " + " | ".join(
+            (f"**{_pct(rates[k])}**" if rates.get(k, -1) >= top - 1e-12 else _pct(rates.get(k)))
+            for k in kinds) + " |")
+    n = len(mc.tasks())
+    s = ", ".join(f"{NAMES[k]} on {best[k]}" for k in kinds)
+    return "\n".join(lines) + f"\n\nHighest assembled share (ties counted for each) of {n} tasks: {s}.\n"
+
+
+def speed_table(mc: MonteCarlo) -> list[dict]:
+    """Per task: velocity vs friction times (median, p95; from the start and from the
+    first contact), worst Vm at the task's μ, and the paired comparison over the
+    starts both assembled (share where velocity was faster from first contact)."""
+    out = []
+    for t in mc.tasks():
+        if not (mc.has(*t, "velocity") and mc.has(*t, "friction")):
+            continue
+        rv, rf = mc.row(*t, "velocity"), mc.row(*t, "friction")
+        cv, cf = mc.cols(*t, "velocity"), mc.cols(*t, "friction")
+        both = (cv["outcome"] == 0) & (cf["outcome"] == 0)
+        dv = (cv["time"] - cv["first_contact"])[both]
+        df = (cf["time"] - cf["first_contact"])[both]
+        ok = np.isfinite(dv) & np.isfinite(df)
+        diff = dv[ok] - df[ok]
+        tie = np.abs(diff) <= 1e-4 * np.maximum(np.abs(df[ok]), 1.0)   # stored to 6 digits
+        out.append({"task": t, "vm_velocity": mc.vm_at(*t, "velocity"),
+                    "vm_friction": mc.vm_at(*t, "friction"),
+                    **{f"{k}_{w}": r[k] for w, r in (("velocity", rv), ("friction", rf))
+                       for k in ("time_median", "time_p95", "time_from_contact_median",
+                                 "time_from_contact_p95", "success_rate")},
+                    "paired": int(ok.sum()),
+                    "velocity_faster": float(np.mean((diff < 0) & ~tie)) if ok.any() else None,
+                    "velocity_slower": float(np.mean((diff > 0) & ~tie)) if ok.any() else None,
+                    "paired_median_diff": float(np.median(diff)) if ok.any() else None})
+    return out
+
+
+def speed_markdown(mc: MonteCarlo) -> str:
+    T = speed_table(mc)
+    lines = ["| task | worst Vm vel / fric | time median vel / fric | time p95 vel / fric | "
+             "from contact median vel / fric | from contact p95 vel / fric | paired: vel faster / slower |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in T:
+        s, a, m = r["task"]
+        lines.append(
+            f"| {s} AR {a:g} μ {m:g} | {_f(r['vm_velocity'], 3)} / {_f(r['vm_friction'], 3)} | "
+            f"{_f(r['time_median_velocity'])} / {_f(r['time_median_friction'])} | "
+            f"{_f(r['time_p95_velocity'])} / {_f(r['time_p95_friction'])} | "
+            f"{_f(r['time_from_contact_median_velocity'])} / {_f(r['time_from_contact_median_friction'])} | "
+            f"{_f(r['time_from_contact_p95_velocity'])} / {_f(r['time_from_contact_p95_friction'])} | "
+            f"{_pct(r['velocity_faster'])} / {_pct(r['velocity_slower'])} of {r['paired']} |")
+    ok = [r for r in T if None not in (r["time_from_contact_median_velocity"],
+                                       r["time_from_contact_median_friction"])]
+    lower_vm = [r for r in ok if r["vm_velocity"] is not None and r["vm_friction"] is not None
+                and r["vm_velocity"] < r["vm_friction"] - 1e-9]
+    fm = sum(r["time_from_contact_median_velocity"] < r["time_from_contact_median_friction"] for r in ok)
+    fp = sum(r["time_from_contact_p95_velocity"] < r["time_from_contact_p95_friction"] for r in ok)
+    tm = sum(r["time_median_velocity"] < r["time_median_friction"] for r in ok)
+    tp = sum(r["time_p95_velocity"] < r["time_p95_friction"] for r in ok)
+    lv = sum(r["time_from_contact_median_velocity"] < r["time_from_contact_median_friction"]
+             for r in lower_vm)
+    gains = [r["time_from_contact_median_velocity"] / r["time_from_contact_median_friction"] - 1
+             for r in ok if r["time_from_contact_median_friction"]]
+    pv = [r["velocity_faster"] for r in T if r["velocity_faster"] is not None]
+    txt = (f"\n\nOf {len(ok)} tasks, the velocity-selected A has the smaller median time from "
+           f"the start on {tm} and the smaller 95th percentile on {tp}; from the first contact "
+           f"(the fair comparison: the free fall is the same) the smaller median on {fm} and the "
+           f"smaller 95th percentile on {fp}. Its worst Vm at the task's μ is lower than the "
+           f"friction-selected A's on {len(lower_vm)} tasks, and on {lv} of those it also has "
+           f"the smaller median time from contact.")
+    if gains:
+        txt += (f" Against the friction-selected A, the velocity-selected A's median time from "
+                f"contact differs by {100 * np.median(gains):+.1f} % (median over tasks; range "
+                f"{100 * min(gains):+.1f} % to {100 * max(gains):+.1f} %; negative: faster).")
+    if pv:
+        ps = [r["velocity_slower"] for r in T if r["velocity_slower"] is not None]
+        txt += (f" Start by start, the velocity-selected A is the faster one from contact on "
+                f"{100 * np.median(pv):.1f} % of the paired starts of the median task "
+                f"(from {100 * min(pv):.1f} % to {100 * max(pv):.1f} % over tasks) and the "
+                f"slower one on {100 * np.median(ps):.1f} % (the rest: equal times).")
+    return "\n".join(lines) + txt + "\n"
+
+
+def force_markdown(mc: MonteCarlo) -> str:
+    """Peak contact force φ per admittance: median and 95th percentile of the per-path
+    peak, pooled over the tasks of each μ, and the largest."""
+    lines = ["| μ | " + " | ".join(f"{NAMES[k]} median / p95 / max" for k in mc.kinds) + " |",
+             "|" + " --- |" * (len(mc.kinds) + 1)]
+    med = {}
+    for mu in mc.mus:
+        cells = []
+        for k in mc.kinds:
+            x = np.concatenate([mc.cols(*t, k)["phi_max"] for t in mc.tasks()
+                                if t[2] == mu and mc.has(*t, k)])
+            med[(mu, k)] = float(np.median(x))
+            cells.append(f"{np.median(x):.3g} / {np.percentile(x, 95):.3g} / {x.max():.3g}")
+        lines.append(f"| {mu:g} | " + " | ".join(cells) + " |")
+    low = {mu: min(mc.kinds, key=lambda k: med[(mu, k)]) for mu in mc.mus}
+    txt = "; ".join(f"at μ {mu:g} the {NAMES[low[mu]]} A has the lowest median peak force "
+                    f"({med[(mu, low[mu])]:.3g})" for mu in mc.mus)
+    if "velocity" in mc.kinds and "friction" in mc.kinds:
+        vf = [(t, mc.row(*t, "velocity")["force_median"], mc.row(*t, "friction")["force_median"])
+              for t in mc.tasks() if mc.has(*t, "velocity") and mc.has(*t, "friction")]
+        n = sum(v < f for _, v, f in vf)
+        txt += (f". Per task, the velocity-selected A's median peak force is below the "
+                f"friction-selected A's on {n} of {len(vf)} tasks")
+    return "\n".join(lines) + "\n\n" + txt[0].upper() + txt[1:] + ".\n"
+
+
+def setting_markdown(mc: MonteCarlo) -> str:
+    """The size of the set, its settings, and the starts that leave before any contact."""
+    rows = mc.rows()
+    n = sum(r["starts"] for r in rows)
+    wall = sum(d["provenance"]["elapsed_s"] for d in mc.docs.values())
+    st = next(iter(mc.docs.values()))["settings"]
+    free = []
+    for t in mc.tasks():
+        c = mc.cols(*t, mc.kinds[0])
+        free.append(int(np.sum((c["outcome"] == OUTCOMES.index("out_of_bounds"))
+                               & ~np.isfinite(c["first_contact"]))))
+    return (f"{n:,} rollouts ({rows[0]['starts']:,} per task and admittance), simulated in "
+            f"{wall / 60:.1f} CPU minutes; time step {st['dt']:g}, stall window "
+            f"{st['stall_window']:g}, out_of_bounds past {math.degrees(st['oob_theta']):.0f}° of "
+            f"tilt. The nominal motion runs along the peg's axis, so a tilted start drifts "
+            f"sideways as it falls: {sum(free)} starts over all tasks ({min(free)} to {max(free)} "
+            f"per task, the same for every admittance) pass the chamfer's outer edge before "
+            f"any contact and end out_of_bounds.")
+
+
+def failures(mc: MonteCarlo, kinds=("velocity", "friction")) -> list[dict]:
+    """Every failed path of a certified admittance: task, kind, start index, outcome,
+    reason, last state, whether it left the bounds, and its peak |θ| and |x_T|."""
+    out = []
+    for t in mc.tasks():
+        for k in kinds:
+            if not mc.has(*t, k) or not mc.certified(*t, k):
+                continue
+            d = mc.docs[(*t, k)]
+            c = mc.cols(*t, k)
+            for j in np.nonzero(c["outcome"] != 0)[0]:
+                out.append({"task": t, "kind": k, "start": int(j),
+                            "outcome": OUTCOMES[c["outcome"][j]],
+                            "reason": d["tables"]["reason"][c["reason"][j]],
+                            "last_state": d["tables"]["last_state"][c["last_state"][j]],
+                            "left": bool(c["left_bounds"][j]),
+                            # a path that jams as it first touches has no first contact time
+                            "touched": bool(np.isfinite(c["first_contact"][j])
+                                            or c["outcome"][j] == OUTCOMES.index("jammed")),
+                            "theta_max": float(c["theta_max"][j]),
+                            "xtip_max": float(c["xtip_max"][j])})
+    return out
+
+
+def failures_markdown(mc: MonteCarlo) -> str:
+    F = failures(mc)
+    cert = {k: sum(mc.certified(*t, k) for t in mc.tasks() if mc.has(*t, k))
+            for k in ("velocity", "friction") if k in mc.kinds}
+    n = {k: sum(mc.row(*t, k)["starts"] for t in mc.tasks() if mc.has(*t, k) and mc.certified(*t, k))
+         for k in cert}
+    lines = [f"Certified: the velocity-selected A on {cert.get('velocity', 0)} tasks and the "
+             f"friction-selected A on {cert.get('friction', 0)} of {len(mc.tasks())}."]
+    for k in cert:
+        f = [x for x in F if x["kind"] == k]
+        inb = [x for x in f if not x["left"]]
+        lines.append(f"- {NAMES[k]}: {len(f)} of {n[k]} paths failed "
+                     f"({_pct(len(f) / n[k]) if n[k] else '—'}); inside the bounds all the way: "
+                     f"{len(inb)}; after leaving them: {len(f) - len(inb)}.")
+        why = {}
+        for x in f:
+            key = (x["outcome"], x["reason"] or "—", x["left"], x["touched"])
+            why[key] = why.get(key, 0) + 1
+        for (o, r, left, touched), c in sorted(why.items(), key=lambda kv: -kv[1]):
+            lines.append(f"  - {c} × {o} ({r}), {'after leaving' if left else 'inside'} the bounds"
+                         + ("" if touched else ", before any contact (in the free fall)"))
+    return "\n".join(lines) + "\n"
+
+
+def excursions(mc: MonteCarlo) -> list[dict]:
+    """Per task and admittance: share of paths leaving the certified bounds, the share
+    leaving by θ (|θ| > the θ bound) and by x_T, and the 95th percentile and largest
+    |θ| (degrees) and |x_T| reached by the paths that left."""
+    out = []
+    for t in mc.tasks():
+        for k in mc.kinds:
+            if not mc.has(*t, k):
+                continue
+            d, c = mc.docs[(*t, k)], mc.cols(*t, k)
+            b = d["task"]["bounds"]
+            th, xb = float(np.max(np.abs(b["theta"]))), float(np.max(np.abs(b["x_tip"])))
+            L = c["left_bounds"]
+            thd = np.degrees(c["theta_max"][L])
+            out.append({"task": t, "kind": k, "n": len(L), "left": float(L.mean()),
+                        "by_theta": float(np.mean(c["theta_max"] > th + 1e-9)),
+                        "by_x": float(np.mean(c["xtip_max"] > xb + 1e-9)),
+                        "theta_p95": float(np.percentile(thd, 95)) if L.any() else None,
+                        "theta_max": float(thd.max()) if L.any() else None,
+                        "xtip_max": float(c["xtip_max"][L].max()) if L.any() else None,
+                        "theta_bound": math.degrees(th), "x_bound": xb})
+    return out
+
+
+def excursions_markdown(mc: MonteCarlo) -> str:
+    E = excursions(mc)
+    lines = ["| admittance | paths | left the bounds | by θ | by x_T | peak θ p95 / max of those [°] |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for k in mc.kinds:
+        e = [x for x in E if x["kind"] == k]
+        n = sum(x["n"] for x in e)
+        w = lambda f: sum(x[f] * x["n"] for x in e) / n
+        p95 = [x["theta_p95"] for x in e if x["theta_p95"] is not None]
+        mx = [x["theta_max"] for x in e if x["theta_max"] is not None]
+        lines.append(f"| {NAMES[k]} | {n} | {_pct(w('left'))} | {_pct(w('by_theta'))} | "
+                     f"{_pct(w('by_x'))} | {_f(max(p95) if p95 else None, 1)} / "
+                     f"{_f(max(mx) if mx else None, 1)} |")
+    return "\n".join(lines) + "\n"
+
+
+def strip_starts(mc: MonteCarlo, shape, ar=PATH_AR, mu=PATH_MU) -> list[int]:
+    """Three starts to draw: the one furthest out on x_T, the most tilted, and the one
+    whose velocity and friction times from contact differ most (both assembled)."""
+    from ..geometry import tip_world
+    q = mc.starts(shape, ar, mu)
+    task = mc.specs[(shape, ar, mu, mc.kinds[0])].task()
+    k1 = int(np.argmax(np.abs(tip_world(task, q)[:, 0])))
+    k2 = int(np.argmax(np.abs(q[:, 2]) - 10.0 * (np.arange(len(q)) == k1)))
+    k3 = (k1 + k2 + 1) % len(q)
+    if mc.has(shape, ar, mu, "velocity") and mc.has(shape, ar, mu, "friction"):
+        cv, cf = mc.cols(shape, ar, mu, "velocity"), mc.cols(shape, ar, mu, "friction")
+        d = np.abs((cv["time"] - cv["first_contact"]) - (cf["time"] - cf["first_contact"]))
+        d[~((cv["outcome"] == 0) & (cf["outcome"] == 0))] = np.nan
+        d[[k1, k2]] = np.nan
+        if np.isfinite(d).any():
+            k3 = int(np.nanargmax(d))
+    return [k1, k2, k3]
+
+
+def rcc_sensitivity(mc: MonteCarlo, ratios=("W", "sqrtWL", "L"), mu=0.3, starts=100) -> list[dict]:
+    """The RCC's assembled share at angular compliance a_θ = a_x/ℓ² for ℓ = W, √(W·L)
+    and L, on the first ``starts`` cached starts of each shape and AR at μ."""
+    out = []
+    for shape in mc.shapes:
+        for ar in mc.ars:
+            if not any(k[:3] == (shape, ar, mu) for k in mc.docs):
+                continue
+            task = mc.specs[next(k for k in mc.docs if k[:3] == (shape, ar, mu))].task()
+            q = mc.starts(shape, ar, mu)[:starts]
+            for r in ratios:
+                ell2 = {"W": 1.0, "sqrtWL": task.length, "L": task.length ** 2}[r]
+                res = simulate(task, rcc_admittance(task, angular=1.0 / ell2), q)
+                c = res.counts()
+                out.append({"shape": shape, "ar": ar, "ratio": r, "n": len(q),
+                            "assembled": c["assembled"] / len(q), "jammed": c["jammed"] / len(q),
+                            "time_median": float(np.nanmedian(res.insertion_time))
+                            if c["assembled"] else None})
+    return out
+
+
+def rcc_markdown(rows) -> str:
+    lab = {"W": "a_θ = a_x/W²", "sqrtWL": "a_θ = a_x/(W·L)", "L": "a_θ = a_x/L²"}
+    ratios = list(dict.fromkeys(r["ratio"] for r in rows))
+    lines = ["| task | " + " | ".join(f"{lab[r]}: assembled / jammed" for r in ratios) + " |",
+             "|" + " --- |" * (len(ratios) + 1)]
+    for key in dict.fromkeys((r["shape"], r["ar"]) for r in rows):
+        cells = [next(x for x in rows if (x["shape"], x["ar"], x["ratio"]) == (*key, r)) for r in ratios]
+        lines.append(f"| {key[0]} AR {key[1]:g} ({cells[0]['n']} starts) | " + " | ".join(
+            f"{_pct(c['assembled'])} / {_pct(c['jammed'])}" for c in cells) + " |")
+    spread = {}
+    for r in rows:
+        spread.setdefault((r["shape"], r["ar"]), []).append(r["assembled"])
+    big = max(spread.items(), key=lambda kv: max(kv[1]) - min(kv[1]))
+    return ("\n".join(lines) + f"\n\nThe largest spread over the three conventions: {big[0][0]} "
+            f"AR {big[0][1]:g}, assembled {_pct(min(big[1]))} to {_pct(max(big[1]))}.\n")
