@@ -3,7 +3,6 @@ files, the summary table and its failed_in_bounds, on tiny rollout sets in a tem
 folder (admittances that need no run record: rcc and identity)."""
 import csv
 import json
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np

@@ -11,12 +11,10 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from admlib.configs import ConfigSet, contact_geometry, parse_state, single_config
 from admlib.geometry import make_task, overlap_area, rect_task, rot2, tip_world
-from admlib.metric import velocity_metric
-from admlib.motion import MODE_BOTH, MODE_ONE, MODE_TWO, contact_wrenches, resolve_motion
+from admlib.motion import MODE_BOTH, contact_wrenches, resolve_motion
 from admlib.screws import AdmittanceError
 from admlib.simulate import OUTCOMES, StartError, random_starts, simulate
 from admlib.simulate.admittances import admittance, rcc_admittance, selected_record

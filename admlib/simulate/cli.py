@@ -11,7 +11,6 @@ Prints the outcome rates, insertion times, peak force, bound excursions and timi
 from __future__ import annotations
 
 import json
-import sys
 import time
 
 import numpy as np

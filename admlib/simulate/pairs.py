@@ -118,7 +118,7 @@ class Pairs:
         """Body-frame contact points and unit normals (force on the peg) of pairs ``idx``
         (K,) at poses q (K, 3): each (K, 2)."""
         q = np.asarray(q, float)
-        ev, base, u, pt = self.ev[idx], self.base[idx], self.u[idx], self.pt[idx]
+        ev, u, pt = self.ev[idx], self.u[idx], self.pt[idx]
         c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
         nwx, nwy = -u[:, 1], u[:, 0]                       # fixed edge: into free space
         n_ev = np.stack([c * nwx + s * nwy, -s * nwx + c * nwy], -1)

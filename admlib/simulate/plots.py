@@ -24,7 +24,7 @@ from matplotlib.patches import Polygon as _Poly     # noqa: E402
 from ..geometry import peg_world, tip_world         # noqa: E402
 from .report import NAMES, PATH_AR, PATH_MU, MonteCarlo, failures, excursions, strip_starts  # noqa: E402
 
-__all__ = ["ROWS", "NOTEBOOK", "save", "save_gif", "plot_success", "plot_times", "plot_force",
+__all__ = ["ROWS", "NOTEBOOK", "row", "Show", "save", "save_gif", "plot_success", "plot_times", "plot_force",
            "plot_paths", "animate", "plot_failures", "plot_excursions", "plot_excursion_path"]
 
 NOTEBOOK = "08-insertion"
@@ -52,9 +52,38 @@ FIXED_STYLE = dict(facecolor="0.85", edgecolor="0.2", lw=0.8)
 SHAPE_NAME = {"rect": "rectangular", "tri": "triangular", "stake": "stake"}
 
 
+def row(key: str) -> tuple:
+    """The manifest row of a figure number (``"8.1"``) or stem."""
+    for r in ROWS:
+        if key in (r[0], r[1]):
+            return r
+    raise KeyError(f"no figure {key!r} in {NOTEBOOK} (admlib.simulate.plots.ROWS)")
+
+
 def _check(stem):
     if stem not in STEMS:
         raise ValueError(f"figure {stem!r} is not a manifest row of {NOTEBOOK} (admlib.simulate.plots.ROWS)")
+
+
+class Show:
+    """The chapter's display helper, as :class:`admlib.figures.Show`: ``show =
+    Show(figures_dir)``, then ``show(fig, "8.1")`` saves the figure under its manifest
+    name (:func:`save`) and displays it with its number, caption and identifier,
+    anchored at the stem."""
+
+    def __init__(self, figures_dir):
+        self.figures_dir = Path(figures_dir)
+
+    def __call__(self, fig, key: str) -> tuple:
+        from html import escape
+
+        from IPython.display import HTML, Image, display
+        r = row(key)
+        png = save(fig, r[1], self.figures_dir)[0]
+        display(Image(filename=str(png), width=720))
+        display(HTML(f'<p id="{r[1]}" class="admlib-figure"><b>Fig {r[0]}</b> · '
+                     f'{escape(r[4])} · <code>{r[1]}</code></p>'))
+        return r
 
 
 def save(fig, stem: str, figures_dir) -> list[Path]:
@@ -70,10 +99,11 @@ def save(fig, stem: str, figures_dir) -> list[Path]:
     return out
 
 
-def save_gif(anim, stem: str, figures_dir, fps: int = 10, dpi: int = 60) -> Path:
-    """``<stem>.gif`` with matplotlib's Pillow writer; closes the figure."""
+def save_gif(anim, key: str, figures_dir, fps: int = 10, dpi: int = 60) -> Path:
+    """``<stem>.gif`` of a figure number or stem, with matplotlib's Pillow writer;
+    closes the figure."""
     from matplotlib.animation import PillowWriter
-    _check(stem)
+    stem = row(key)[1]
     p = Path(figures_dir) / f"{stem}.gif"
     p.parent.mkdir(parents=True, exist_ok=True)
     anim.save(p, writer=PillowWriter(fps=fps), dpi=dpi)
