@@ -212,3 +212,20 @@ def test_rollouts_command(tmp_path, capsys):
     assert main(args) == 0
     assert "1 cached" in capsys.readouterr().err
     assert main(args[:-2] + ["--admittance", "stiff", "--data-dir", str(tmp_path)]) == 2
+
+
+def test_a_dask_cluster_gives_the_same_files_as_a_local_executor(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    specs = _specs(starts=5)
+    _run(specs, tmp_path / "local")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        c = M.run_rollouts(specs, tmp_path / "dask", executor=client.get_executor(),
+                           progress=False, log=lambda m: None)
+    assert c["done"] == 2
+    for s in specs:
+        a, b = (M.rollout_path(s, tmp_path / d).read_text() for d in ("local", "dask"))
+        assert _body(a) == _body(b)
+    assert ((tmp_path / "local" / "rollouts" / "summary.csv").read_text()
+            == (tmp_path / "dask" / "rollouts" / "summary.csv").read_text())

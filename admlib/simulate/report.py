@@ -28,7 +28,7 @@ from .montecarlo import (_starts_digest, columns, load_rollouts, mc_specs, run_r
                          spec_starts, summary_row)
 
 __all__ = ["SMOKE_AR", "SMOKE_STARTS", "PATH_AR", "PATH_MU", "MonteCarlo", "load",
-           "setting_markdown", "success_markdown", "speed_markdown", "speed_table", "force_markdown",
+           "setting_markdown", "verdict_markdown", "success_markdown", "speed_markdown", "speed_table", "force_markdown",
            "failures", "failures_markdown", "excursions", "excursions_markdown",
            "rcc_sensitivity", "rcc_markdown", "strip_starts"]
 
@@ -457,3 +457,37 @@ def rcc_markdown(rows) -> str:
     big = max(spread.items(), key=lambda kv: max(kv[1]) - min(kv[1]))
     return ("\n".join(lines) + f"\n\nThe largest spread over the three conventions: {big[0][0]} "
             f"AR {big[0][1]:g}, assembled {_pct(min(big[1]))} to {_pct(max(big[1]))}.\n")
+
+
+def verdict_markdown(mc: MonteCarlo) -> str:
+    """The chapter's answers in four lines, each computed from the rollouts."""
+    T = [r for r in speed_table(mc) if None not in (r["time_from_contact_median_velocity"],
+                                                      r["time_from_contact_median_friction"])]
+    fm = sum(r["time_from_contact_median_velocity"] < r["time_from_contact_median_friction"] for r in T)
+    fp = sum(r["time_from_contact_p95_velocity"] < r["time_from_contact_p95_friction"] for r in T)
+    cert = [t for t in mc.tasks() if mc.has(*t, "velocity") and mc.certified(*t, "velocity")]
+    fib = {t: mc.row(*t, "velocity")["failed_in_bounds"] for t in cert}
+    bad = [f"{t[0]} AR {t[1]:g} μ {t[2]:g} ({n})" for t, n in fib.items() if n]
+    succ = {k: np.mean([mc.row(*t, k)["success_rate"] for t in mc.tasks() if mc.has(*t, k)])
+            for k in mc.kinds}
+    E = excursions(mc)
+    left = {k: sum(x["left"] * x["n"] for x in E if x["kind"] == k)
+            / max(sum(x["n"] for x in E if x["kind"] == k), 1) for k in mc.kinds}
+    out = [f"- **Does the peg go in?** Mean assembled share over the {len(mc.tasks())} tasks: "
+           + ", ".join(f"{NAMES[k]} {_pct(succ[k])}" for k in mc.kinds) + "."]
+    if T:
+        out.append(f"- **Faster?** From the first contact, the velocity-selected A has the smaller "
+                   f"median insertion time on {fm} of {len(T)} tasks and the smaller 95th "
+                   f"percentile on {fp}: the better worst-case Vm does "
+                   f"{'not ' if fm <= len(T) / 2 else ''}give faster insertions on most tasks.")
+    out.append(f"- **Certified velocity-selected A, failures inside the bounds** "
+               f"(`failed_in_bounds`): {sum(fib.values())} over the {len(cert)} tasks where it "
+               f"is certified" + (f": {', '.join(bad)}. By the issue's criterion each is a "
+                                  f"configuration the certification missed, unless the "
+                                  f"simulator's stop is wrong; the reasons are in Fig 8.12 "
+                                  f"(\"events without progress\" is the simulator giving up after "
+                                  f"20 zero-length event steps in a row)." if bad else "."))
+    out.append("- **Leaving the bounds:** " + ", ".join(
+        f"{NAMES[k]} {_pct(left[k])}" for k in mc.kinds) + " of the paths leave the certified "
+        "bounds on the way (Fig 8.13).")
+    return "\n".join(out) + "\n"
