@@ -88,7 +88,12 @@ class MonteCarlo:
             return None
         if key not in self._rec:
             from ..records import read_record
-            self._rec[key] = read_record(self.data_dir / self.docs[key]["admittance"]["source"])
+            p = self.data_dir / self.docs[key]["admittance"]["source"]
+            if not p.exists():
+                raise FileNotFoundError(f"the run record {p} of the {kind} rollouts of {shape} AR "
+                                        f"{ar:g} μ {mu:g} is gone: the rollouts are stale, run "
+                                        "`make rollouts`")
+            self._rec[key] = read_record(p)
         return self._rec[key]
 
     def certified(self, shape, ar, mu, kind) -> bool:
