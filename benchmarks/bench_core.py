@@ -10,7 +10,8 @@ parameters.  One evaluation is
     resolve_motion (at μ' = μ)  →  margin  →  ideal_twist + velocity_metric,
 
 the work one GA fitness evaluation does per friction corner.  The script also times the
-full four-corner :func:`admlib.reduction.guidance`.
+full four-corner :func:`admlib.reduction.constraint_margins` (the optimiser's constraint
+function), and prints the throughput in (candidate × configuration) evaluations per second.
 
 Run: ``.venv/bin/python benchmarks/bench_core.py [--repeats N] [--profile]``.
 """
@@ -25,7 +26,7 @@ from admlib.configs import ConfigSet, edge_length, parse_state, single_config, t
 from admlib.geometry import rect_task
 from admlib.metric import ideal_twist, velocity_metric
 from admlib.motion import resolve_motion
-from admlib.reduction import guidance, margin
+from admlib.reduction import constraint_margins, margin
 from admlib.screws import admittance_from_params
 
 N_CONFIGS = 5000
@@ -101,7 +102,7 @@ def main(argv=None):
         return m, mg, v
 
     def corners():
-        return guidance(A, cs, peg, t0, mu)
+        return constraint_margins(A, task, cs, mu)
 
     m, mg, v = total()
     print(f"{N_CANDIDATES} candidates × {len(cs)} configurations "
@@ -111,13 +112,17 @@ def main(argv=None):
     rows = [("motion (resolve_motion)", motion), ("margin", marg),
             ("Vm (ideal_twist + velocity_metric)", vm),
             ("TOTAL motion + margin + Vm", total),
-            ("guidance, 4 friction corners", corners)]
+            ("constraint_margins, 4 friction corners", corners)]
     res = {}
     for name, fn in rows:
         med, best = _median_time(fn, args.repeats)
         res[name] = med
         print(f"  {name:<38s} median {med * 1e3:8.1f} ms   (min {best * 1e3:7.1f} ms)")
     tot = res["TOTAL motion + margin + Vm"]
+    n = N_CANDIDATES * len(cs)
+    print(f"  throughput: {n / tot:.3g} (candidate × configuration) evaluations/s of motion + "
+          f"margin + Vm; {n / res['constraint_margins, 4 friction corners']:.3g}/s of the "
+          f"four-corner constraint function")
     print(f"  target < 200 ms: {'met' if tot < 0.2 else 'NOT met'} ({tot * 1e3:.1f} ms)")
 
     if args.profile:
