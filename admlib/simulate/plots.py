@@ -357,13 +357,17 @@ def animate(mc: MonteCarlo, shape: str, ar: float = PATH_AR, mu: float = PATH_MU
 def plot_failures(mc: MonteCarlo, n: int = 4):
     """Failed paths of certified admittances: those that never left the bounds first,
     then one per shape of those that left them; each with its start and why."""
-    F = failures(mc)
+    F = failures(mc, places=True)
     inb = [f for f in F if not f["left"]]
     rest = [f for f in F if f["left"]]
     pick = inb[:n]
-    for shape in mc.shapes:
+    for shape in mc.shapes:          # the most tilted of each shape, then of each place
         cand = [f for f in rest if f["task"][0] == shape and f not in pick]
         if cand and len(pick) < n:
+            pick.append(max(cand, key=lambda f: f["theta_max"]))
+    for place in dict.fromkeys(f["place"] for f in rest):
+        cand = [f for f in rest if f["place"] == place and f not in pick]
+        if cand and len(pick) < n and all(p["place"] != place for p in pick):
             pick.append(max(cand, key=lambda f: f["theta_max"]))
     for f in rest:
         if len(pick) >= n:
@@ -394,12 +398,13 @@ def plot_failures(mc: MonteCarlo, n: int = 4):
 
 
 def _where(f):
-    """Where a failed path stopped: its held state, 'on touching' when it jammed as it
-    met a contact from free flight (no consistent held set there), or 'before any
-    contact' (out of bounds in the free fall)."""
-    if not f.get("touched", True):
+    """Where a failed path stopped (:meth:`MonteCarlo.places`) and in which state: the
+    held one, or 'on touching' when it jammed as it met a contact from free flight (no
+    consistent held set there)."""
+    if f.get("place") == "before any contact":
         return "before any contact"
-    return "on touching" if f["last_state"] == "free" else f"in {f['last_state']}"
+    st = "on touching" if f["last_state"] == "free" else f"in {f['last_state']}"
+    return f"{st}\n{f.get('place', '')}"
 
 
 def plot_excursions(mc: MonteCarlo):

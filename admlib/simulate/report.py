@@ -145,6 +145,47 @@ class MonteCarlo:
         return self._paths[key]
 
 
+    def places(self, shape, ar, mu, kind, ks) -> list[str]:
+        """Where the paths of starts ``ks`` stopped (re-simulated in one batch): "before
+        any contact" (out of bounds in the free fall), "on the flat top beyond the
+        chamfer" (the peg's lowest vertex at the top's height), "on the chamfer's outer
+        corner" (the peg touches it), "on the chamfer" (the tip above the mouth) or "in
+        the hole"."""
+        from ..geometry import peg_world, tip_world
+        if not len(ks):
+            return []
+        d, spec = self.docs[(shape, ar, mu, kind)], self.specs[(shape, ar, mu, kind)]
+        task = spec.task()
+        st = {k: v for k, v in d["settings"].items() if k != "record"}
+        r = simulate(task, np.array(d["admittance"]["matrix"]),
+                     self.starts(shape, ar, mu)[np.asarray(ks)], **st)
+        top = task.fixed[:, 1].max()
+        pegs = peg_world(task, r.q_final)                         # (K, n, 2)
+        low = pegs[..., 1].min(-1)
+        b = task.chamfer_half_width
+        edge = np.full(len(ks), np.inf)          # distance of the chamfer's outer corners to the peg
+        for cx in (-b, b):
+            a, e = pegs, np.roll(pegs, -1, axis=1)
+            d = e - a
+            u = np.clip(np.einsum("kni,kni->kn", np.array([cx, top]) - a, d)
+                        / np.einsum("kni,kni->kn", d, d), 0, 1)
+            gap = np.linalg.norm(a + u[..., None] * d - [cx, top], axis=-1).min(-1)
+            edge = np.minimum(edge, gap)
+        out = []
+        for j in range(len(ks)):
+            if not np.isfinite(r.first_contact[j]) and r.outcome[j] != 1:
+                out.append("before any contact")
+            elif low[j] >= top - 1e-6:
+                out.append("on the flat top beyond the chamfer")
+            elif edge[j] < 1e-6:
+                out.append("on the chamfer's outer corner")
+            elif tip_world(task, r.q_final[j])[1] > 0:
+                out.append("on the chamfer")
+            else:
+                out.append("in the hole")
+        return out
+
+
 def load(data_dir=None, *, smoke=False, recompute=False, allow_missing=False, log=None):
     """The chapter's rollouts.  ``smoke``: AR :data:`SMOKE_AR`, :data:`SMOKE_STARTS`
     starts, computed here into the smoke run cache (its runs computed too, through
@@ -319,9 +360,10 @@ def setting_markdown(mc: MonteCarlo) -> str:
             f"any contact and end out_of_bounds.")
 
 
-def failures(mc: MonteCarlo, kinds=("velocity", "friction")) -> list[dict]:
+def failures(mc: MonteCarlo, kinds=("velocity", "friction"), places=False) -> list[dict]:
     """Every failed path of a certified admittance: task, kind, start index, outcome,
-    reason, last state, whether it left the bounds, and its peak |θ| and |x_T|."""
+    reason, last state, whether it left the bounds, its peak |θ| and |x_T|, and with
+    ``places`` where it stopped (:meth:`MonteCarlo.places`)."""
     out = []
     for t in mc.tasks():
         for k in kinds:
@@ -340,11 +382,16 @@ def failures(mc: MonteCarlo, kinds=("velocity", "friction")) -> list[dict]:
                                             or c["outcome"][j] == OUTCOMES.index("jammed")),
                             "theta_max": float(c["theta_max"][j]),
                             "xtip_max": float(c["xtip_max"][j])})
+    if places:
+        for key in dict.fromkeys((f["task"], f["kind"]) for f in out):
+            f = [x for x in out if (x["task"], x["kind"]) == key]
+            for x, w in zip(f, mc.places(*key[0], key[1], [x["start"] for x in f])):
+                x["place"] = w
     return out
 
 
 def failures_markdown(mc: MonteCarlo) -> str:
-    F = failures(mc)
+    F = failures(mc, places=True)
     cert = {k: sum(mc.certified(*t, k) for t in mc.tasks() if mc.has(*t, k))
             for k in ("velocity", "friction") if k in mc.kinds}
     n = {k: sum(mc.row(*t, k)["starts"] for t in mc.tasks() if mc.has(*t, k) and mc.certified(*t, k))
@@ -359,11 +406,11 @@ def failures_markdown(mc: MonteCarlo) -> str:
                      f"{len(inb)}; after leaving them: {len(f) - len(inb)}.")
         why = {}
         for x in f:
-            key = (x["outcome"], x["reason"] or "—", x["left"], x["touched"])
+            key = (x["outcome"], x["reason"] or "—", x["left"], x["place"])
             why[key] = why.get(key, 0) + 1
-        for (o, r, left, touched), c in sorted(why.items(), key=lambda kv: -kv[1]):
-            lines.append(f"  - {c} × {o} ({r}), {'after leaving' if left else 'inside'} the bounds"
-                         + ("" if touched else ", before any contact (in the free fall)"))
+        for (o, r, left, place), c in sorted(why.items(), key=lambda kv: -kv[1]):
+            lines.append(f"  - {c} × {o} ({r}) {place}, "
+                         f"{'after leaving' if left else 'inside'} the bounds")
     return "\n".join(lines) + "\n"
 
 
