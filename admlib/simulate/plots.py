@@ -160,9 +160,10 @@ def _times(c, which):
 def plot_times(mc: MonteCarlo, which: str = "time", kinds=("velocity", "friction")):
     """Distributions of the insertion time of assembled paths (``which``: "time" from
     the start, or "from_contact"), velocity- vs friction-selected, a panel per shape
-    and μ; boxes span the quartiles, whiskers 5–95 %, dots the medians."""
+    and μ (each shape on its own time scale); boxes span the quartiles, whiskers 5–95 %,
+    lines the medians."""
     fig, axes = plt.subplots(len(mc.mus), len(mc.shapes), figsize=(10, 3.0 * len(mc.mus)),
-                             squeeze=False, sharey=True)
+                             squeeze=False, sharey="col")
     for i, mu in enumerate(mc.mus):
         for j, shape in enumerate(mc.shapes):
             ax = axes[i, j]
@@ -479,7 +480,7 @@ def plot_excursion_path(mc: MonteCarlo, kind: str = "velocity"):
     ax1.plot(tt, np.degrees(p["q"][idx, 2]), color="tab:blue", label="θ [°]")
     ax1.axhspan(np.degrees(b.theta[0]), np.degrees(b.theta[1]), color="tab:blue", alpha=0.08,
                 label="θ bounds")
-    ax1.set_xlabel("time from 1 before the first contact [W / nominal speed]")
+    ax1.set_xlabel("time from one unit before the first contact [W / nominal speed]")
     ax1.set_ylabel("θ [°]")
     ax2 = ax1.twinx()
     ax2.grid(False)

@@ -528,10 +528,17 @@ def verdict_markdown(mc: MonteCarlo) -> str:
     out = [f"- **Does the peg go in?** Mean assembled share over the {len(mc.tasks())} tasks: "
            + ", ".join(f"{NAMES[k]} {_pct(succ[k])}" for k in mc.kinds) + "."]
     if T:
+        per = []
+        for shape in mc.shapes:
+            ts = [r for r in T if r["task"][0] == shape]
+            per.append(f"{shape} {sum(r['time_from_contact_median_velocity'] < r['time_from_contact_median_friction'] for r in ts)}"
+                       f"/{sum(r['time_from_contact_p95_velocity'] < r['time_from_contact_p95_friction'] for r in ts)}"
+                       f" of {len(ts)}")
         out.append(f"- **Faster?** From the first contact, the velocity-selected A has the smaller "
                    f"median insertion time on {fm} of {len(T)} tasks and the smaller 95th "
-                   f"percentile on {fp}: the better worst-case Vm does "
-                   f"{'not ' if fm <= len(T) / 2 else ''}give faster insertions on most tasks.")
+                   f"percentile on {fp} (median/p95 per shape: {', '.join(per)}): the better "
+                   f"worst-case Vm does {'not ' if fm <= len(T) / 2 else ''}give faster "
+                   f"insertions on most tasks.")
     out.append(f"- **Certified velocity-selected A, failures inside the bounds** "
                f"(`failed_in_bounds`): {sum(fib.values())} over the {len(cert)} tasks where it "
                f"is certified" + (f": {', '.join(bad)}. By the issue's criterion each is a "
