@@ -12,6 +12,10 @@ Run: ``.venv/bin/python benchmarks/bench_simulate.py [--shape rect --ar 6 --mu 0
   scratch into a temporary folder (the run records read from ``data/runs``) on a local
   pool of ``--set-workers`` processes.  Target: under 10 minutes on two cores.  Its
   cache files are discarded; ``make rollouts`` writes the committed ones.
+
+Measured on the development machine (2 cores, shared with a running sweep): one task
+(rect AR 6 μ 0.3, velocity) 1,000 rollouts in 4.3 s (231 rollouts/s); the whole set
+from scratch (``make rollouts WORKERS=2``) 376.9 s = 6.3 min wall.
 """
 import argparse
 import os
