@@ -19,7 +19,7 @@ Units: lengths in peg widths W, Vm in units of the nominal speed, angles in degr
 
 >>> rows = manifest_rows()
 >>> len(rows), rows[0].number, rows[0].stem
-(113, '1.2', 'fig-1-2-contact-state')
+(127, '1.2', 'fig-1-2-contact-state')
 >>> sorted({r.notebook for r in rows})[:2]
 ['01-introduction', '02-method']
 """
@@ -165,6 +165,8 @@ def manifest_rows() -> list[Row]:
     for k, s in enumerate(SHAPES):
         rows.append(Row(f"D.{k + 2}", f"fig-D-{k + 2}-friction-{s}", "07-appendices",
                         f"data/runs/{s}/friction", "friction optimisation: admittance and μ_max"))
+    from .simulate.plots import ROWS as INSERTION_ROWS     # chapter 8, notebooks/08-insertion
+    rows += [Row(*r) for r in INSERTION_ROWS]
     return rows
 
 
