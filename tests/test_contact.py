@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from admlib import contact as C
-from admlib.configs import parse_state, single_config, two_point_config
+from admlib.configs import edge_length, parse_state, single_config, two_point_config
 from admlib.geometry import (overlap_area, peg_world, penetration_depth,
                              rect_task, stake_task, tri_task)
 
@@ -159,7 +159,7 @@ def test_theta_bounds_are_tight(analysis):
             # turn past the flush angle of its own edge (that is another state); such
             # bounds are the local flush angles and are checked just inside the edge.
             (c,) = parse_state(task, s.id)
-            L = C.edge_length(task, c)
+            L = edge_length(task, c)
             p = C._contact_params(task, [c])
             tl, th = float(p.tl[0]), float(p.th[0])
             pts_in, pts_out = [], []
@@ -180,7 +180,7 @@ def test_theta_bounds_are_tight(analysis):
             for t0, t1 in s.arcs:
                 for t, dt in ((t0, -1e-5), (t1, 1e-5)):
                     q, dl = two_point_config(task, s.id, np.array([t, t + dt]))
-                    L = [C.edge_length(task, c) for c in parse_state(task, s.id)]
+                    L = [edge_length(task, c) for c in parse_state(task, s.id)]
                     inside = [(dl[k] >= -1e-9).all() and (dl[k] <= np.array(L) + 1e-9).all()
                               for k in range(2)]
                     ok = (C.feasibility(task, q) <= 1e-12) & np.array(inside)
@@ -194,7 +194,7 @@ def test_delta_bounds_are_tight(analysis):
         if s.kind != "single":
             continue
         (c,) = parse_state(task, s.id)
-        L = C.edge_length(task, c)
+        L = edge_length(task, c)
         (d0, d1), = s.delta
         probe = [d for d in (d0 - 1e-5, d1 + 1e-5) if 0 < d < L]
         if not probe:

@@ -227,6 +227,28 @@ def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
     p, rounds, cert = certify_exchange(problem, p, states, reoptimise, refine_rounds, timings)
     ev = evaluate(p[None], problem)
     feasible = bool(ev.feasible[0]) and rounds[-1]["violations"] == 0
+    # a known admittance (a neighbour's, the other objective's) that is certified on this
+    # task and better than what the exchange ended with is kept: the search started from
+    # it, and the exchange rounds must not leave the run worse than its own seeds
+    if extra_seeds is not None and len(extra_seeds):
+        from ..screws import params_from_admittance
+        from .certify import certify
+        P = np.clip(np.array([params_from_admittance(a) for a in extra_seeds]), BOUND_LO, BOUND_HI)
+        evs = evaluate(P, problem)
+        w_now = float(ev.worst[0]) if feasible else math.inf
+        for i in np.argsort(evs.worst, kind="stable"):
+            if not (evs.feasible[i] and evs.worst[i] < w_now * (1 - OPTIMAL_RTOL)):
+                continue
+            t = time.perf_counter()
+            c = certify(task, admittance_from_params(P[i]), states)
+            timings["certification"] = timings.get("certification", 0.0) + time.perf_counter() - t
+            if c.violations == 0:
+                p, cert, feasible, chosen = P[i], c, True, "seed"
+                rounds.append({"round": len(rounds), "violations": 0,
+                               "min_margin": c.min_margin,
+                               "configurations": c.stats["configurations"]})
+                ev = evaluate(p[None], problem)
+                break
     sel = Selection("optimal" if feasible else "infeasible", p, admittance_from_params(p),
                     ga_worst, float(ev.worst[0]), float(ev.min_margin[0]), problem.constraint,
                     rounds, timings, problem.evaluations, generations=gens, restarts=restarts,
