@@ -274,9 +274,14 @@ def dumps(rec: dict) -> str:
 
 def write_record(rec: dict, path) -> Path:
     """Write atomically: a temporary file in the same folder, then a rename."""
+    return write_text_atomic(dumps(rec), path)
+
+
+def write_text_atomic(text: str, path) -> Path:
+    """Write ``text`` to ``path`` atomically: a temporary file in the same folder, flushed
+    to disk, then a rename; an interrupted write leaves no partial file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = dumps(rec)
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=path.parent)
     try:
         with os.fdopen(fd, "w") as f:

@@ -19,6 +19,7 @@ RunSpec(shape='rect', ar=0.2, mu=0.3, objective='velocity', two_point=True, seed
 from __future__ import annotations
 
 import csv
+from contextlib import contextmanager
 import io
 import math
 import os
@@ -186,6 +187,24 @@ def _cached(path: Path, log) -> bool:
     return rec["result"]["status"] != "failed"
 
 
+@contextmanager
+def _pool(executor, workers, needed=True):
+    """The executor given, or (when ``needed``) a local pool of ``workers`` spawned
+    processes with single-threaded BLAS, shut down on exit."""
+    if executor is not None or not needed:
+        yield executor
+        return
+    import multiprocessing as mp
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"          # workers inherit it: thread-count-free results
+    ex = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
+                             mp_context=mp.get_context("spawn"))
+    try:
+        yield ex
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+
+
 def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = None,
               progress: bool | None = None, log=None) -> dict:
     """Run every spec not already cached; write records atomically as they finish.
@@ -232,44 +251,36 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
             log(f"sweep: {n}/{len(todo)} to run ({counts['done']} done, {counts['cached']} "
                 f"cached, {counts['failed']} failed), {el / 60:.1f} min, ETA {eta / 60:.1f} min")
 
-    own = executor is None and todo
-    if own:
-        import multiprocessing as mp
-        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ[var] = "1"          # workers inherit it: thread-count-free results
-        executor = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
-                                       mp_context=mp.get_context("spawn"))
     index = _index(specs)
     try:
-        # phase 1: the velocity runs; phase 2: the friction baseline, seeded with every
-        # velocity admittance of its task and its neighbours (all of phase 1 is written
-        # first, so the seeds do not depend on the executor's order)
-        for phase in ("velocity", "friction"):
-            batch = [s for s in todo if s.objective == phase]
-            seeds = {s: (friction_seeds(s, index, data_dir) if phase == "friction" else None)
-                     for s in batch}
-            pending = {executor.submit(run_spec, s, seeds[s]): s for s in batch}
-            while pending:
-                finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-                for f in finished:
-                    s = pending.pop(f)
-                    try:
-                        rec = f.result()
-                    except Exception as exc:        # the worker itself died
-                        rec = _failed_record(s, exc, 0.0)
-                    write_record(rec, record_path(s, data_dir))
-                    if rec["result"]["status"] == "failed":
-                        counts["failed"] += 1
-                        log(f"failed: {s.label()}: {rec['result']['error']}")
-                    else:
-                        counts["done"] += 1
-                    if bar is not None:
-                        bar.update(1)
-                    post()
-                    note()
+        with _pool(executor, workers, bool(todo)) as executor:
+            # phase 1: the velocity runs; phase 2: the friction baseline, seeded with every
+            # velocity admittance of its task and its neighbours (all of phase 1 is written
+            # first, so the seeds do not depend on the executor's order)
+            for phase in ("velocity", "friction"):
+                batch = [s for s in todo if s.objective == phase]
+                seeds = {s: (friction_seeds(s, index, data_dir) if phase == "friction" else None)
+                         for s in batch}
+                pending = {executor.submit(run_spec, s, seeds[s]): s for s in batch}
+                while pending:
+                    finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        s = pending.pop(f)
+                        try:
+                            rec = f.result()
+                        except Exception as exc:        # the worker itself died
+                            rec = _failed_record(s, exc, 0.0)
+                        write_record(rec, record_path(s, data_dir))
+                        if rec["result"]["status"] == "failed":
+                            counts["failed"] += 1
+                            log(f"failed: {s.label()}: {rec['result']['error']}")
+                        else:
+                            counts["done"] += 1
+                        if bar is not None:
+                            bar.update(1)
+                        post()
+                        note()
     finally:
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
     write_summary(specs, data_dir)
@@ -348,27 +359,9 @@ def check_neighbours(specs, data_dir=DATA_DIR, *, executor=None, workers=None,
         seeds = neighbour_seeds(s, index, lambda x: _load(x, data_dir))
         if seeds:
             jobs.append((s, rec, seeds, rtol))
-    with _executor(executor, workers) as ex:
+    with _pool(executor, workers) as ex:
         res = _map(ex, _check_job, jobs, "check", sys.stderr.isatty() if progress is None else progress)
     return [(j[0], r) for j, r in zip(jobs, res) if r]
-
-
-class _executor:
-    def __init__(self, executor, workers):
-        self.ex, self.workers, self.own = executor, workers, executor is None
-
-    def __enter__(self):
-        if self.own:
-            import multiprocessing as mp
-            for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-                os.environ[var] = "1"
-            self.ex = ProcessPoolExecutor(max_workers=self.workers or os.cpu_count() or 1,
-                                          mp_context=mp.get_context("spawn"))
-        return self.ex
-
-    def __exit__(self, *exc):
-        if self.own:
-            self.ex.shutdown(wait=True, cancel_futures=True)
 
 
 def refine_pass(specs, data_dir=DATA_DIR, *, executor=None, workers=None, max_passes=4,
@@ -394,7 +387,7 @@ def refine_pass(specs, data_dir=DATA_DIR, *, executor=None, workers=None, max_pa
             mine = {"source": "self", "admittance": own["result"]["admittance"]}
             before = [x for x in own["result"].get("seeds", []) if x["source"] != "self"]
             jobs.append((s, list(seeds) + [mine] + before))
-        with _executor(executor, workers) as ex:
+        with _pool(executor, workers) as ex:
             recs = _map(ex, run_spec, jobs, f"refine {n + 1}",
                         sys.stderr.isatty() if progress is None else progress)
         improved = 0
@@ -418,13 +411,12 @@ def refine_pass(specs, data_dir=DATA_DIR, *, executor=None, workers=None, max_pa
 def scan_records(specs, data_dir=DATA_DIR, *, executor=None, workers=None, stride=1,
                  factor=10, progress=None):
     """:func:`admlib.continuation.scan_record` on every ``stride``-th optimal record."""
-    from .continuation import scan_record
     jobs = []
     for s in specs[::stride]:
         rec = _load(s, data_dir)
         if rec is not None and rec["result"]["status"] == "optimal":
             jobs.append((rec, factor))
-    with _executor(executor, workers) as ex:
+    with _pool(executor, workers) as ex:
         res = _map(ex, _scan_job, jobs, "scan", sys.stderr.isatty() if progress is None else progress)
     return [(j[0], r) for j, r in zip(jobs, res)]
 

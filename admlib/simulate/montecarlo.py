@@ -38,7 +38,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
@@ -245,24 +244,9 @@ def dumps_doc(doc: dict) -> str:
 
 
 def write_doc(doc: dict, path) -> Path:
-    """Write atomically (a temporary file in the same folder, then a rename), as
-    :func:`admlib.records.write_record` does."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = dumps_doc(check_doc(doc))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write atomically (:func:`admlib.records.write_text_atomic`)."""
+    from ..records import write_text_atomic
+    return write_text_atomic(dumps_doc(check_doc(doc)), path)
 
 
 def read_doc(path) -> dict:
