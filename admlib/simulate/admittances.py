@@ -17,8 +17,8 @@ a remote-centre-compliance wrist, and the identity (docs/theory.md §9).
 >>> from admlib.geometry import rect_task
 >>> A = rcc_admittance(rect_task(6))
 >>> from admlib.screws import compliance_center
->>> compliance_center(A).round(12).tolist()
-[0.0, -6.0]
+>>> compliance_center(A).tolist()
+[-0.0, -6.0]
 >>> admittance(rect_task(6), "identity").tolist()
 [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
 """
