@@ -346,10 +346,19 @@ def task_key(task_json: dict, objective: str, options: dict) -> str:
 def recompute(rec: dict, mu: float | None = None) -> dict:
     """Recompute Vm and margins of a record's configurations from the record alone.
 
-    Returns {"vm": [...], "margin": [...], "vm_worst": float, "min_margin": float,
-    "mu_max_ok": bool} where margins are the minimum over the friction corners for
-    μ' ∈ [0, mu] (mu defaults to the record's design friction) and Vm is at μ' = mu.
-    Invalid motions give margin None.
+    ``mu`` defaults to the record's design friction; a negative μ is a ValueError.
+    Returns a dict with four keys:
+
+    - ``"vm"``: per extremal, in the record's order, Vm at μ' = mu for velocity use,
+      else None (None too where Vm is not finite);
+    - ``"margin"``: per extremal, the least margin over the friction corners for
+      μ' ∈ [0, mu] (docs/theory.md §6), or None where it is not finite (an invalid
+      motion, −inf; every vertex home, +inf);
+    - ``"vm_worst"``: the largest finite Vm over the velocity extremals (0.0 if there are
+      none);
+    - ``"min_margin"``: the least margin over the constraint (and certification)
+      extremals, or over all of them if the record has none of those; −inf if a motion
+      there is invalid, +inf if the record has no extremals.
     """
     check_record(rec)
     task = Task.from_json(rec["task"])

@@ -38,7 +38,7 @@ __all__ = ["RunSpec", "thesis_specs", "grid_specs", "run_spec", "record_path", "
            "write_summary", "load_records", "parse_range", "add_commands", "DATA_DIR",
            "friction_seeds", "check_neighbours", "refine_pass", "scan_records"]
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+from .paths import DATA_DIR   # admlib/paths.py: the repository's folders
 THESIS_AR = tuple(round(0.2 * k, 1) for k in range(1, 101))
 
 
@@ -458,8 +458,12 @@ def summary_row(spec: RunSpec, rec: dict, path: Path, data_dir: Path) -> dict:
 
 
 def write_summary(specs, data_dir=DATA_DIR) -> Path:
-    """``summary.csv``: one row per cached run of ``specs`` (elapsed time excluded from
-    nothing: it is the run's own recorded time, so the file is stable across rebuilds)."""
+    """Write ``<data_dir>/summary.csv`` (atomically) and return its path: one row per
+    run of ``specs`` whose record is cached and readable, in the order of ``specs``, with
+    the columns :data:`SUMMARY_FIELDS` (:func:`summary_row`; a failed run has only its
+    spec, status, file and time).  Specs without a record, and corrupt or schema-invalid
+    files, get no row.  ``elapsed_s`` is the run's own recorded time, not the time of
+    this call, so rebuilding the summary from the same records gives the same bytes."""
     data_dir = Path(data_dir)
     buf = io.StringIO()
     w = csv.DictWriter(buf, SUMMARY_FIELDS, lineterminator="\n")

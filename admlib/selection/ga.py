@@ -93,7 +93,15 @@ def genetic_search(problem: Problem, seed: int, settings: GASettings = GASetting
 
     Deterministic for a given seed: DEAP's operators draw from a ``random.Random(seed)``
     of this thread (see :class:`_ThreadRandom`), and the global ``random`` and
-    ``numpy.random`` are seeded too, in the process that runs the search."""
+    ``numpy.random`` are seeded too, in the process that runs the search.
+
+    Returns a :class:`GAResult`: ``params``, the best parameters (5,) over all runs (the
+    lowest key, feasibility first); ``evaluation``, the
+    :class:`~admlib.selection.problem.Evaluation` of those parameters alone (a batch of
+    one); ``generations``, the generations run in total over the runs; ``run_bests``
+    (runs, 5), the best of each run made; ``population``, the last run's final
+    population; ``stop``, why the search stopped: ``"target"``, ``"feasible"``,
+    ``"stall"`` or ``"generations"``."""
     tb, creator, tools = _toolbox()
     random.seed(seed)
     np.random.seed(seed % (2 ** 32))

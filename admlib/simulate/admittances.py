@@ -35,7 +35,7 @@ __all__ = ["KINDS", "MissingRecord", "admittance", "rcc_admittance", "selected_r
            "DATA_DIR"]
 
 KINDS = ("velocity", "friction", "rcc", "identity")
-DATA_DIR = Path(__file__).resolve().parent.parent.parent / "data"
+from ..paths import DATA_DIR   # admlib/paths.py: the repository's folders
 
 
 class MissingRecord(ValueError):
