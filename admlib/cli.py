@@ -25,9 +25,6 @@ import sys
 
 __all__ = ["main", "add_task_arguments", "task_from_args"]
 
-SWEEP_VARIANTS = ("default", "no-two-point")
-
-
 def _progress_bar(total, desc):
     """A tqdm bar on stderr when stderr is a terminal, else None."""
     if not sys.stderr.isatty():
@@ -46,6 +43,9 @@ def add_task_arguments(p, mu_help: str = "design friction μ"):
     g.add_argument("--ar", type=float, default=None, help="aspect ratio L/W")
     g.add_argument("--mu", type=float, default=None,
                    help=f"{mu_help} (default 0.3, or the task file's)")
+    g.add_argument("--invariant-bounds", action="store_true", default=None,
+                   help="require the motion to keep the bounds invariant "
+                        "(docs/theory.md §16; default: the task file's setting, else off)")
 
 
 def task_from_args(a):
@@ -57,10 +57,14 @@ def task_from_args(a):
         if a.shape is not None or a.ar is not None:
             raise TaskError("give either --task FILE or --shape and --ar, not both")
         task = read_task(a.task)
-        return task if a.mu is None else task.with_mu(a.mu)
-    if a.shape is None or a.ar is None:
-        raise TaskError("a task needs --shape and --ar, or --task FILE")
-    return make_task(a.shape, a.ar, 0.3 if a.mu is None else a.mu)
+        task = task if a.mu is None else task.with_mu(a.mu)
+    else:
+        if a.shape is None or a.ar is None:
+            raise TaskError("a task needs --shape and --ar, or --task FILE")
+        task = make_task(a.shape, a.ar, 0.3 if a.mu is None else a.mu)
+    if getattr(a, "invariant_bounds", None):
+        task = task.with_invariant_bounds()
+    return task
 
 
 def _label(task) -> str:
@@ -155,15 +159,6 @@ def cmd_evaluate(a) -> int:
     return 0
 
 
-def _variants(text: str) -> str:
-    """``--variant`` of sweep and runs: a comma list of default, no-two-point."""
-    for v in text.split(","):
-        if v.strip() not in SWEEP_VARIANTS:
-            raise argparse.ArgumentTypeError(
-                f"variant must be one of {', '.join(SWEEP_VARIANTS)}, got {v.strip()!r}")
-    return text
-
-
 def add_commands(sub):
     """Register task, states, optimize and evaluate."""
     t = sub.add_parser("task", help="write a task file (JSON) of a thesis shape to stdout")
@@ -203,11 +198,6 @@ def parser() -> argparse.ArgumentParser:
     for register in (add_commands, simulate.add_commands, sweep.add_commands,
                      figures.add_commands, book.add_commands):
         register(sub)
-    # sweep.py leaves --variant free text; a typo must not run the default variant
-    for name in ("sweep", "runs"):
-        for act in sub.choices[name]._actions:
-            if act.dest == "variant":
-                act.type = _variants
     return p
 
 

@@ -308,6 +308,7 @@ class Task:
     stake_tip: float = STAKE_TIP
     nominal_twist: tuple = (0.0, -1.0, 0.0)
     tip: tuple | None = None
+    invariant_bounds: bool = False
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
@@ -328,6 +329,9 @@ class Task:
             object.__setattr__(self, name, _finite(name, getattr(self, name)))
         if self.aspect_ratio <= 0:
             raise TaskError(f"aspect_ratio must be > 0, got {self.aspect_ratio!r}")
+        if not isinstance(self.invariant_bounds, (bool, np.bool_)):
+            raise TaskError(f"invariant_bounds must be true or false, got {self.invariant_bounds!r}")
+        object.__setattr__(self, "invariant_bounds", bool(self.invariant_bounds))
         if self.margin_min < 0:
             raise TaskError(f"margin_min must be ≥ 0, got {self.margin_min!r}")
         t0 = tuple(_finite("nominal_twist", v) for v in self.nominal_twist)
@@ -367,13 +371,20 @@ class Task:
     def replace(self, **kw) -> "Task":
         d = {k: getattr(self, k) for k in (
             "shape", "aspect_ratio", "peg", "fixed", "mu", "bounds", "y_assembled",
-            "margin_min", "clearance", "chamfer_half_width", "stake_tip", "nominal_twist", "tip")}
+            "margin_min", "clearance", "chamfer_half_width", "stake_tip", "nominal_twist", "tip",
+            "invariant_bounds")}
         d.update(kw)
         return Task(**d)
 
+    def with_invariant_bounds(self, on: bool = True) -> "Task":
+        """The same task with the bounds required to be invariant under the motion
+        (docs/theory.md §16), or (``on=False``) the thesis's formulation."""
+        return self.replace(invariant_bounds=bool(on))
+
     def to_json(self) -> dict:
-        """The run record's ``task`` object (docs/run-record.md)."""
-        return {
+        """The run record's ``task`` object (docs/run-record.md).  ``invariant_bounds``
+        appears only when set, so the thesis's tasks keep their form (and cache keys)."""
+        d = {
             "shape": self.shape, "aspect_ratio": self.aspect_ratio,
             "clearance": self.clearance, "chamfer_half_width": self.chamfer_half_width,
             "stake_tip": self.stake_tip, "mu": self.mu, "bounds": self.bounds.to_json(),
@@ -381,6 +392,9 @@ class Task:
             "margin_min": self.margin_min, "tip": list(self.tip),
             "peg": self.peg.tolist(), "fixed": self.fixed.tolist(),
         }
+        if self.invariant_bounds:
+            d["invariant_bounds"] = True
+        return d
 
     @classmethod
     def from_json(cls, d: dict) -> "Task":
@@ -390,7 +404,8 @@ class Task:
                    clearance=d.get("clearance", 0.0),
                    chamfer_half_width=d.get("chamfer_half_width", CHAMFER_HALF_WIDTH),
                    stake_tip=d.get("stake_tip", STAKE_TIP),
-                   nominal_twist=tuple(d["nominal_twist"]), tip=d.get("tip"))
+                   nominal_twist=tuple(d["nominal_twist"]), tip=d.get("tip"),
+                   invariant_bounds=d.get("invariant_bounds", False))
 
     def __repr__(self):
         return (f"Task(shape={self.shape!r}, aspect_ratio={self.aspect_ratio:g}, mu={self.mu:g}, "

@@ -83,19 +83,34 @@ def corner_list(mu: float, nc):
     return friction_corners(mu, nc)
 
 
-def _cached_matrix(peg, cs):
-    """margin_matrix of a ConfigSet, cached on the (immutable) set."""
-    key = "_admlib_margin_matrix"
-    cached = getattr(cs, "__dict__", {}).get(key)
+def _cached_matrix(task, cs):
+    """margin_matrix of a ConfigSet, cached on the (immutable) set.  For a task whose
+    bounds must be invariant (docs/theory.md §16) the bound faces a configuration lies on
+    are appended as rows (:func:`admlib.invariance.face_rows`)."""
+    inv = bool(getattr(task, "invariant_bounds", False))
+    key = ("_admlib_margin_matrix", inv, task.bounds if inv else None,
+           tuple(task.tip) if inv else None)
+    store = getattr(cs, "__dict__", {}).get("_admlib_margin_cache")
+    if store is None:
+        store = {}
+        object.__setattr__(cs, "_admlib_margin_cache", store)
+    cached = store.get(key)
     if cached is None:
-        cached = margin_matrix(peg, cs.q)
-        object.__setattr__(cs, key, cached)
+        E, home = margin_matrix(task.peg, cs.q)
+        if inv and len(cs):
+            from .invariance import face_rows
+            G, off = face_rows(task, cs.q)
+            E, home = np.concatenate([E, G], 1), np.concatenate([home, off], 1)
+        cached = (E, home)
+        store[key] = cached
     return cached
 
 
 def constraint_margins(A, task, cs, mu: float, corners=None):
     """Margins at every friction corner, (corners, C, K), with invalid motions at −inf,
-    and validity (C, K): every corner's motion valid.
+    and validity (C, K): every corner's motion valid.  With ``task.invariant_bounds`` a
+    configuration's margin also takes the inward rates of the bound faces it lies on
+    (docs/theory.md §16).
 
     The one home of the margin-over-friction-corners computation (docs/theory.md §5–§6).
     ``A`` (C, 3, 3) or (3, 3); ``cs``: a :class:`admlib.configs.ConfigSet`; ``corners``:
@@ -112,7 +127,7 @@ def constraint_margins(A, task, cs, mu: float, corners=None):
     n_one = min(2, nco) if n_one is None else n_one
     ms = np.full((nco, C, K), np.inf)
     valid = np.ones((C, K), bool)
-    E, home = _cached_matrix(task.peg, cs)
+    E, home = _cached_matrix(task, cs)
     for rows, cl in ((cs.nc == 1, corners[:n_one]), (cs.nc == 2, corners)):
         if not rows.any():
             continue

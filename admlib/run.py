@@ -50,9 +50,14 @@ def git_revision() -> str:
 
 
 def options_of(two_point: bool = True, seed: int = 1, settings: GASettings = GASettings(),
-               refine_rounds: int = 5) -> dict:
-    return {"two_point": bool(two_point), "constraint_set": "extremal", "seed": int(seed),
-            "ga": dict(settings.__dict__), "refine_rounds": int(refine_rounds)}
+               refine_rounds: int = 5, invariant_bounds: bool = False) -> dict:
+    """The record's ``options``; ``invariant_bounds`` appears only when set (the thesis's
+    records keep their form and their cache keys)."""
+    d = {"two_point": bool(two_point), "constraint_set": "extremal", "seed": int(seed),
+         "ga": dict(settings.__dict__), "refine_rounds": int(refine_rounds)}
+    if invariant_bounds:
+        d["invariant_bounds"] = True
+    return d
 
 
 def _entries(task, A, cs: ConfigSet, use_vm: bool):
@@ -96,6 +101,10 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
     else:
         cons = an.constraint.subset(np.nonzero(an.constraint.nc == 1)[0])
         grid_states = [s for s in an.states if s.kind == "single"]
+    if task.invariant_bounds:
+        # the bound faces that the states' sets touch (docs/theory.md §16)
+        from .invariance import face_extremals
+        cons = ConfigSet.concat([cons, face_extremals(task, grid_states)])
     t_states = time.perf_counter() - t
     seeds = list(seeds or [])
     extra = np.array([s["admittance"] for s in seeds], float) if seeds else None
@@ -146,7 +155,7 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
         "schema": "admlib.run/1",
         "task": task.to_json(),
         "objective": objective,
-        "options": options_of(two_point, seed, settings, refine_rounds),
+        "options": options_of(two_point, seed, settings, refine_rounds, task.invariant_bounds),
         "result": {
             "status": status,
             "admittance": A.tolist(),

@@ -31,6 +31,7 @@ from ..configs import ConfigSet, parse_state
 from ..contact import (_config, _contact_params, _flush_angles, _q_single, _theta_range,
                        certification_grid, is_feasible)
 from ..geometry import Task
+from ..invariance import face_segments
 from ..reduction import _cached_matrix, constraint_margins
 from ..screws import admittance_from_params
 
@@ -107,7 +108,7 @@ def indicators(A, cs: ConfigSet, t0, frictions, m_min: float, task: Task):
     d0 = wt @ t0
     s = np.where(d0 > 0, -1.0, 1.0)                     # nominal friction signs
     two = nc == 2
-    E, home = _cached_matrix(task.peg, cs)             # (K, n, 3), (K, n)
+    E, home = _cached_matrix(task, cs)             # (K, n, 3), (K, n)
     # A single contact's w_n·t0 changing sign needs no refinement of its own: the held
     # motion tends to t0 as φ = −w_n·t0/(w_n·A·w) → 0, so the margin is continuous across
     # it, and the held side's validity is decided by the denominator and sliding columns.
@@ -325,6 +326,17 @@ def certify(task: Task, A, states, *, n_delta: int = 21, n_theta: int = 11, n_tw
             stats["max_levels"] = max(stats["max_levels"], lev)
             if not ok:
                 stats["incomplete"].append(st.id)
+            if task.invariant_bounds:
+                # the faces of the bounds that the state's set touches (docs/theory.md §16):
+                # one-dimensional, refined like a two-point arc
+                for _face, qf, a, b in face_segments(task, st):
+                    pts, lev, ok = _refine_1d(ev, qf, a, b, n_two if b > a else 2,
+                                              min_width, max_points)
+                    stats["points"] += pts
+                    stats["faces"] = stats.get("faces", 0) + 1
+                    stats["max_levels"] = max(stats["max_levels"], lev)
+                    if not ok:
+                        stats["incomplete"].append(st.id)
         stats["states"] += 1
         if ev.q:
             q = np.concatenate(ev.q)
