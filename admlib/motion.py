@@ -23,12 +23,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels as _kernels
 from .screws import wrench
 
 __all__ = ["Motion", "contact_wrenches", "resolve_motion", "resolve_corners", "friction_corners",
-           "MODE_FREE", "MODE_ONE", "MODE_TWO", "MODE_BOTH", "MODE_FAIL"]
+           "MODE_FREE", "MODE_ONE", "MODE_TWO", "MODE_BOTH", "MODE_FAIL",
+           "CoulombMotion", "resolve_coulomb", "MODE_STICK_ONE", "MODE_STICK_TWO", "MODE_JAM"]
 
 MODE_FREE, MODE_ONE, MODE_TWO, MODE_BOTH, MODE_FAIL = 0, 1, 2, 3, -1
+# modes of resolve_coulomb only: contact 1 (2) sticks with the other separating; both stick
+MODE_STICK_ONE, MODE_STICK_TWO, MODE_JAM = 4, 5, 6
 _TIE = 1e-12
 
 
@@ -244,9 +248,26 @@ def resolve_corners(A, wn, wt, nc, t0, mu) -> Motion:
     nc = np.broadcast_to(np.asarray(nc, int), (K,))
     t0 = np.asarray(t0, float)
     mu = _mu_rows(mu, K)
+    if _kernels.AVAILABLE:
+        return _compiled(A, wn, wt, nc, t0, mu)
     if np.all(nc == 1):
         return _single(A, wn[:, 0], wt[:, 0], t0, mu[..., 0])
     return _double(A, wn, wt, nc, t0, mu)
+
+
+def _compiled(A, wn, wt, nc, t0, mu) -> Motion:
+    """:func:`_single` / :func:`_double` by the compiled kernels of :mod:`admlib.kernels`
+    (the same arithmetic; the products A·w by NumPy, as there)."""
+    AT = np.swapaxes(A, 1, 2)
+    if np.all(nc == 1):
+        w, v = wn[:, 0], wt[:, 0]
+        An, At = np.matmul(w[None], AT), np.matmul(v[None], AT)          # (C, K, 3)
+        t, valid, mode, phi = _kernels.single(An, At, w, v, w @ t0, v @ t0, mu[..., 0], t0)
+    else:
+        An = np.stack([np.matmul(wn[None, :, i], AT) for i in (0, 1)])   # (2, C, K, 3)
+        At = np.stack([np.matmul(wt[None, :, i], AT) for i in (0, 1)])
+        t, valid, mode, phi = _kernels.double(An, At, wn, wt, wn @ t0, wt @ t0, mu, nc, t0)
+    return Motion(t=t, valid=valid, mode=mode, phi=phi)
 
 
 def resolve_motion(A, wn, wt, nc, t0, mu) -> Motion:
@@ -295,3 +316,182 @@ def friction_corners(mu: float, nc):
         c[:, 1] = np.where(nc == 2, m2, m1)
         out.append(c)
     return out
+
+
+# ----------------------------------------------------------------------------
+# Coulomb friction with sticking (an addition: resolve_motion above is unchanged)
+# ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CoulombMotion(Motion):
+    """Result of :func:`resolve_coulomb`: the fields of :class:`Motion` and ``psi``
+    (C, K, 2), the friction force of each contact along its tangent w_t (|ψ| ≤ μ'·φ;
+    ψ = ±μ'·φ where it slides), and ``count`` (C, K), the number of consistent modes
+    (0: none, as in Painlevé's paradox; more than 1: indeterminate; either is
+    MODE_FAIL).  ``mode`` also takes MODE_STICK_ONE, MODE_STICK_TWO (that contact
+    sticks, the other separates or is absent) and MODE_JAM (both stick, t = 0)."""
+
+    psi: np.ndarray
+    count: np.ndarray
+
+
+def resolve_coulomb(A, wn, wt, nc, t0, mu) -> CoulombMotion:
+    """The contact-maintaining motion under Coulomb friction with sticking
+    (docs/theory.md §5).
+
+    Arguments as :func:`resolve_motion` (one friction setting), except that ``t0`` may
+    also be (K, 3), a nominal twist per configuration.  Where
+    :func:`resolve_motion` fixes each held contact's friction by the nominal sliding
+    (−sign(w_t·t0)) and has no sticking, here every complementary mode of
+    t = t0 + A·Σ(φ_i w_n,i + ψ_i w_t,i) is tried, per contact: separating (φ = 0,
+    w_n·t > 0), sliding either way (ψ = ±μ'φ, φ > 0, w_n·t = 0, slip w_t·t of the
+    sign opposite to ψ) or sticking (φ > 0, |ψ| < μ'φ, w_n·t = w_t·t = 0).  A lone
+    sticking contact leaves a rotation about its point; two sticking contacts leave
+    t = 0 (MODE_JAM), consistent when the applied wrench F = A⁻¹t0 is balanced by
+    forces inside both friction cones (−F in the cone of the four edges w_n ± μ'w_t;
+    the forces are then statically indeterminate, and the ones reported carry the
+    least total normal force).  A contact sliding while the other sticks would need
+    t = 0 and so no slip: it is not a mode.  Valid when exactly one mode is
+    consistent.
+
+    >>> A = np.eye(3)[None]
+    >>> wn, wt = contact_wrenches([[[0.0, 0.0]]], [[[0.6, 0.8]]])      # a 37° slope
+    >>> resolve_coulomb(A, wn, wt, [1], [0.0, -1.0, 0.0], 0.5).mode.tolist()   # slides
+    [[1]]
+    >>> m = resolve_coulomb(A, wn, wt, [1], [0.0, -1.0, 0.0], 0.9)           # sticks
+    >>> m.mode.tolist(), m.t.round(12).tolist()
+    ([[4]], [[[0.0, 0.0, 0.0]]])
+    """
+    A, wn, wt, K = _shapes(A, wn, wt)
+    nc = np.broadcast_to(np.asarray(nc, int), (K,))
+    t0 = np.asarray(t0, float)
+    if t0.shape not in ((3,), (K, 3)):
+        raise ValueError(f"t0 must be (3,) or (K, 3) = ({K}, 3), got shape {t0.shape}")
+    t0 = np.broadcast_to(t0, (K, 3))
+    mu = np.asarray(mu, float)
+    if mu.ndim > 2:
+        raise ValueError(f"mu must be a scalar, (K,) or (K, 2), got shape {mu.shape}")
+    mu = _mu_rows(mu, K)[0]                                          # (K, 2)
+    C = A.shape[0]
+    shape = (C, K)
+    AT = np.swapaxes(A, 1, 2)
+    An = [np.matmul(wn[None, :, i], AT) for i in (0, 1)]             # A·w_n,i (C, K, 3)
+    At = [np.matmul(wt[None, :, i], AT) for i in (0, 1)]
+    G = [[_dot3(wn[:, i], An[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_n,j
+    H = [[_dot3(wn[:, i], At[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_t,j
+    Tn = [[_dot3(wt[:, i], An[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_n,j
+    Tt = [[_dot3(wt[:, i], At[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_t,j
+    n0 = np.einsum("kia,ka->ki", wn, t0)                              # (K, 2)
+    d0 = np.einsum("kia,ka->ki", wt, t0)
+    mus = [mu[:, 0], mu[:, 1]]
+    fric = [m > 0 for m in mus]
+    one = nc == 1
+    two = ~one
+
+    def speeds(i, p1, s1, p2, s2):
+        """Normal speed and slip of contact i under forces (φ1, ψ1, φ2, ψ2)."""
+        vn = n0[:, i] + p1 * G[i][0] + s1 * H[i][0] + p2 * G[i][1] + s2 * H[i][1]
+        vt = d0[:, i] + p1 * Tn[i][0] + s1 * Tt[i][0] + p2 * Tn[i][1] + s2 * Tt[i][1]
+        return vn, vt
+
+    def solve2(a, b, c, d, r1, r2):
+        det = a * d - b * c
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = (d * r1 - b * r2) / det
+            y = (a * r2 - c * r1) / det
+        good = (det != 0) & np.isfinite(x) & np.isfinite(y)
+        return np.where(good, x, 0.0), np.where(good, y, 0.0), good
+
+    z = np.zeros(shape)
+    # candidates: (mask, mode, φ1, ψ1, φ2, ψ2); the first is the fallback (t = t0)
+    cands = [(np.zeros(shape, bool), MODE_FAIL, z, z, z, z)]
+    free = np.where(one, n0[:, 0] >= 0, (n0[:, 0] >= 0) & (n0[:, 1] >= 0))
+    cands.append((free, MODE_FREE, z, z, z, z))
+    for i, (m_slide, m_stick) in enumerate(((MODE_ONE, MODE_STICK_ONE), (MODE_TWO, MODE_STICK_TWO))):
+        o = 1 - i
+        rows = (one | two) if i == 0 else two
+        put = (lambda p, s: (p, s, z, z)) if i == 0 else (lambda p, s: (z, z, p, s))
+        for s in (1.0, -1.0):                                        # sliding, ψ = s·μ'φ
+            ms = mus[i] * s
+            den = G[i][i] + ms * H[i][i]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ph = np.where(den != 0, -n0[:, i] / den, -np.inf)
+            ph = np.where(np.isfinite(ph), ph, -1.0)
+            f = put(ph, ms * ph)
+            _, vt = speeds(i, *f)
+            vo, _ = speeds(o, *f)
+            ok = (rows & (ph > 0) & ((s > 0) | fric[i]) & (~fric[i] | (-s * vt > 0))
+                  & (one | (vo > 0)))
+            cands.append((ok, m_slide) + f)
+        ph, ps, good = solve2(G[i][i], H[i][i], Tn[i][i], Tt[i][i], -n0[:, i], -d0[:, i])
+        f = put(ph, ps)
+        vo, _ = speeds(o, *f)
+        ok = rows & good & fric[i] & (ph > 0) & (np.abs(ps) < mus[i] * ph) & (one | (vo > 0))
+        cands.append((ok, m_stick) + f)
+    for a in (1.0, -1.0):                                            # both sliding
+        for b in (1.0, -1.0):
+            m1, m2 = mus[0] * a, mus[1] * b
+            p1, p2, good = solve2(G[0][0] + m1 * H[0][0], G[0][1] + m2 * H[0][1],
+                                  G[1][0] + m1 * H[1][0], G[1][1] + m2 * H[1][1],
+                                  -n0[:, 0], -n0[:, 1])
+            f = (p1, m1 * p1, p2, m2 * p2)
+            _, v1 = speeds(0, *f)
+            _, v2 = speeds(1, *f)
+            ok = (two & good & (p1 > 0) & (p2 > 0) & ((a > 0) | fric[0]) & ((b > 0) | fric[1])
+                  & (~fric[0] | (-a * v1 > 0)) & (~fric[1] | (-b * v2 > 0)))
+            cands.append((ok, MODE_BOTH) + f)
+    cands.append(_jam(A, wn, wt, two & fric[0] & fric[1], t0, mus))
+
+    masks = np.stack([np.broadcast_to(c[0], shape) for c in cands])
+    count = masks.sum(0)
+    pick = np.where(count > 0, np.argmax(masks, 0), 0)
+    valid = count == 1
+
+    def gather(k):
+        vals = np.stack([np.broadcast_to(c[k], shape) for c in cands])
+        return np.take_along_axis(vals, pick[None], 0)[0]
+
+    p1, s1, p2, s2 = gather(2), gather(3), gather(4), gather(5)
+    mode = np.where(valid, np.array([c[1] for c in cands])[pick], MODE_FAIL)
+    t = t0 + (p1[..., None] * An[0] + s1[..., None] * At[0]
+              + p2[..., None] * An[1] + s2[..., None] * At[1])
+    t = np.where((mode == MODE_JAM)[..., None], 0.0, t)
+    return CoulombMotion(t=t, valid=valid, mode=mode, phi=np.stack([p1, p2], -1),
+                         psi=np.stack([s1, s2], -1), count=count)
+
+
+def _jam(A, wn, wt, rows, t0, mus):
+    """The both-sticking candidate (t = 0): forces x = (φ1, ψ1, φ2, ψ2) with
+    W·x = −A⁻¹t0, W = [w_n,1 w_t,1 w_n,2 w_t,2], strictly inside both cones
+    (μ'φ ± ψ > 0).  The solutions are x_p + τ·h (h spans the null space of W: a
+    self-equilibrated pair, the wedging forces); each cone condition bounds τ from one
+    side, so consistency is a non-empty interval.  Reported: the least φ1 + φ2."""
+    C, K = A.shape[0], wn.shape[0]
+    F = np.linalg.solve(A, np.swapaxes(np.broadcast_to(t0, (C, K, 3)), 1, 2))      # A⁻¹t0
+    F = np.swapaxes(F, 1, 2)                                                  # (C, K, 3)
+    W = np.stack([wn[:, 0], wt[:, 0], wn[:, 1], wt[:, 1]], -1)                 # (K, 3, 4)
+    h = np.stack([(-1) ** k * np.linalg.det(np.delete(W, k, axis=2)) for k in range(4)], -1)
+    WW = W @ np.swapaxes(W, 1, 2)
+    full = rows & (np.abs(np.linalg.det(WW)) > 1e-24)
+    WW = np.where(full[:, None, None], WW, np.eye(3))
+    y = np.linalg.solve(WW[None], -F[..., None])[..., 0]
+    xp = np.einsum("kai,cka->cki", W, y)                                      # (C, K, 4)
+    E = np.zeros((K, 4, 4))                                                   # μφ ∓ ψ rows
+    E[:, 0, 0] = E[:, 1, 0] = mus[0]
+    E[:, 0, 1], E[:, 1, 1] = -1.0, 1.0
+    E[:, 2, 2] = E[:, 3, 2] = mus[1]
+    E[:, 2, 3], E[:, 3, 3] = -1.0, 1.0
+    a = np.einsum("kji,cki->ckj", E, xp)
+    b = np.broadcast_to(np.einsum("kji,ki->kj", E, h)[None], a.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = -a / b
+    lo = np.max(np.where(b > 0, r, -np.inf), -1)
+    hi = np.min(np.where(b < 0, r, np.inf), -1)
+    flat = np.all((b != 0) | (a > 0), -1)
+    ok = rows & full & flat & (lo < hi)
+    dsum = h[:, 0] + h[:, 2]
+    tau = np.where(dsum > 0, lo, np.where(dsum < 0, hi, np.where(np.isfinite(lo), lo, hi)))
+    tau = np.where(np.isfinite(tau), tau, 0.0)
+    tau = np.where(ok, tau, 0.0)
+    x = xp + tau[..., None] * h[None]
+    x = np.where(ok[..., None], x, 0.0)
+    return (ok, MODE_JAM, x[..., 0], x[..., 1], x[..., 2], x[..., 3])
