@@ -116,26 +116,25 @@ def _search(problem: Problem, seed: int, settings: GASettings, starts, lb: float
         ga = genetic_search(problem, s_r, first, init=starts, target=target, probe=probe,
                             probe_every=40, progress=progress)
         gens += ga.generations
-        if settings.runs > 1 and ga.evaluation.feasible[0]:
-            pq = pattern_search(problem, ga.params, seed=s_r, step=2e-3, min_step=1e-6)
-            if keys(evaluate(pq[None], problem))[0] <= target:
-                timings["ga"] = timings.get("ga", 0.0) + time.perf_counter() - t
-                log.append({"stage": f"ga1+descent#{r}", "key": float(keys(evaluate(pq[None], problem))[0])})
-                return pq, gens, r, "lower_bound", float(ga.evaluation.worst[0])
+        if settings.runs > 1:
+            # the remaining runs, from the first run's best (and, when it is feasible, its
+            # descent: if that reaches the bound, nothing is left to do)
+            head = []
+            if ga.evaluation.feasible[0]:
+                pq = pattern_search(problem, ga.params, seed=s_r, step=2e-3, min_step=1e-6)
+                if keys(evaluate(pq[None], problem))[0] <= target:
+                    timings["ga"] = timings.get("ga", 0.0) + time.perf_counter() - t
+                    log.append({"stage": f"ga1+descent#{r}",
+                                "key": float(keys(evaluate(pq[None], problem))[0])})
+                    return pq, gens, r, "lower_bound", float(ga.evaluation.worst[0])
+                head = [pq]
             rest = GASettings(**{**settings.__dict__, "runs": settings.runs - 1})
-            init = np.vstack([pq, ga.params] + ([] if starts is None else [starts]))
+            init = np.vstack(head + [ga.params] + ([] if starts is None else [starts]))
             ga2 = genetic_search(problem, s_r + 1, rest, init=init, target=target,
                                  progress=progress)
             gens += ga2.generations
             ga = ga2._replace(generations=ga.generations + ga2.generations,
                               run_bests=np.vstack([ga.run_bests, ga2.run_bests]))
-        elif settings.runs > 1:
-            rest = GASettings(**{**settings.__dict__, "runs": settings.runs - 1})
-            ga2 = genetic_search(problem, s_r + 1, rest, init=np.vstack(
-                [ga.params] + ([] if starts is None else [starts])), target=target,
-                progress=progress)
-            gens += ga2.generations
-            ga = ga2._replace(run_bests=np.vstack([ga.run_bests, ga2.run_bests]))
         if not ga.evaluation.feasible[0]:
             pf, _ = restore_feasibility(problem, np.vstack([ga.params, ga.run_bests]), s_r + 17,
                                         settings, progress)
