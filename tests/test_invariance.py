@@ -190,3 +190,24 @@ def test_thesis_tasks_keep_their_record_form():
     assert not Task.from_json(t.to_json()).invariant_bounds
     cs = ConfigSet.from_ids(t, [], np.zeros((0, 3)))
     assert len(face_extremals(t, [])) == 0 and len(cs) == 0
+
+
+def test_sweep_with_invariant_bounds_caches_its_own_records(tmp_path):
+    """``sweep --invariant-bounds`` writes under ``velocity-invariant/``, with the option
+    in the record and its own cache key; a typo in ``--variant`` exits 2."""
+    from admlib.cli import main
+    from admlib.records import read_record
+    from admlib.sweep import RunSpec, record_path
+    args = ["sweep", "--shape", "rect", "--ar", "2", "--mu", "0.3", "--objective", "velocity",
+            "--generations", "3", "--data-dir", str(tmp_path), "--invariant-bounds"]
+    assert main(args) == 0
+    spec = RunSpec("rect", 2.0, 0.3, "velocity", True, 1, 3, invariant=True)
+    p = record_path(spec, tmp_path)
+    assert p.parent.name == "velocity-invariant" and p.exists()
+    rec = read_record(p)
+    assert rec["options"]["invariant_bounds"] is True
+    assert rec["result"]["status"] == "infeasible"
+    assert spec.key() != RunSpec("rect", 2.0, 0.3, "velocity", True, 1, 3).key()
+    with pytest.raises(SystemExit) as e:
+        main(["sweep", "--variant", "no2p", "--data-dir", str(tmp_path)])
+    assert e.value.code == 2
