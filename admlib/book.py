@@ -19,10 +19,10 @@ import time
 from pathlib import Path
 
 from . import figures as F
+from .paths import BOOK_DIR
 
 __all__ = ["BOOK_DIR", "build_book", "chapter_title", "add_commands"]
 
-BOOK_DIR = F.BUILD_DIR / "book"
 _DROP_TAGS = {"parameters", "injected-parameters"}
 _STYLE = """<style>
 nav.admlib-nav { font: 14px sans-serif; padding: 8px 16px; background: #f3f3f3;

@@ -284,25 +284,3 @@ def test_analyse_is_cached():
     t = rect_task(4)
     assert C.analyse(t) is C.analyse(t)
     assert C.analyse(t, two_point=False) is not C.analyse(t)
-
-
-# ---------------------------------------------------------------------------
-# Drawing
-# ---------------------------------------------------------------------------
-def test_drawing_helpers_return_axes():
-    import matplotlib
-    from admlib import drawing
-    task = TASKS["stake"]
-    an = C.analyse(task)
-    ax = drawing.draw_task(task)
-    assert isinstance(ax, matplotlib.axes.Axes) and len(ax.patches) >= 2 and ax.texts
-    s = an.state("V4-E1 E6-V3")
-    q = an.velocity.q[an.velocity.ids.index(s.id)]
-    ax = drawing.draw_configuration(task, s.id, q)
-    assert isinstance(ax, matplotlib.axes.Axes) and len(ax.patches) >= 2
-    assert len(ax.lines) == 2                          # two contact points
-    ax = drawing.draw_extremals(task, an.state("E3-V3"), an.constraint)
-    assert isinstance(ax, matplotlib.axes.Axes)
-    assert len(ax.patches) == 1 + an.constraint.ids.count("E3-V3")
-    assert ax.get_aspect() == 1.0
-    matplotlib.pyplot.close("all")

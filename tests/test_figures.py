@@ -1,18 +1,22 @@
-"""Plotting helpers of admlib.figures: reproducible saving, labels, the manifest, notebooks."""
+"""The figures package (admlib.figures): reproducible saving, the data each plot draws
+(checked against the records it was drawn from), allow-missing mode, the manifest, the
+notebooks' sources, the drawing helpers."""
 import hashlib
+import json
+import math
 import re
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import nbformat
 import numpy as np
 import pytest
 
 from admlib import figures as F
-from admlib.sweep import RunSpec
+from admlib.contact import analyse
+from admlib.geometry import make_task, rot2, stake_task
+from admlib.records import RecordError, dumps, recompute
+from admlib.sweep import RunSpec, record_path
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -21,25 +25,52 @@ def _sha(p):
     return hashlib.sha256(Path(p).read_bytes()).hexdigest()
 
 
-def _fake_runs(shape="rect", ars=(1.0, 2.0, 3.0)):
-    """A Runs over synthetic records (no optimisation): enough for the AR plots."""
+def _fake_pairs(shape="rect", ars=(1.0, 2.0, 3.0), kinds=None):
+    """(spec, record) pairs of synthetic records (no optimisation), every value distinct:
+    enough for the AR plots.  AR index 0 is infeasible."""
+    kinds = kinds or (("velocity", True, F.MUS), ("friction", True, (0.3,)),
+                      ("velocity", False, F.NO2P_MU[shape]))
     pairs = []
-    for obj, tp, mus in (("velocity", True, F.MUS), ("friction", True, (0.3,)),
-                         ("velocity", False, F.NO2P_MU[shape])):
+    for obj, tp, mus in kinds:
         for mu in mus:
             for k, ar in enumerate(ars):
-                a13, a33 = -0.3 - 0.01 * k, 0.2 + 0.01 * k
+                a13, a33 = -0.3 - 0.01 * k - 0.1 * mu, 0.2 + 0.01 * k
+                a22 = 0.5 + 0.1 * k + 0.01 * mu
+                vm = 0.5 + 0.1 * mu + 0.01 * k + (0.0 if tp else 0.05) + (0.2 if obj == "friction" else 0)
                 rec = {"result": {"status": "optimal" if k else "infeasible",
-                                  "admittance": [[1, 0.01, a13], [0.01, 0.5, 0.02], [a13, 0.02, a33]],
+                                  "admittance": [[1, 0.01 * (k + 1), a13], [0.01 * (k + 1), a22, 0.02 + mu],
+                                                 [a13, 0.02 + mu, a33]],
                                   "compliance_center": [-0.02 / a33, a13 / a33],
-                                  "vm_worst": 0.5 + 0.1 * mu + 0.01 * k, "vm_lower_bound": 0.5,
-                                  "mu_max": 0.8, "min_margin": 0.05,
+                                  "vm_worst": vm, "vm_lower_bound": 0.4 + 0.01 * k,
+                                  "mu_max": 0.8 - 0.1 * k + (0.05 if obj == "friction" else 0),
+                                  "min_margin": 0.05,
                                   "dominating": {"state": "E3-V3" if k % 2 else "E7-V4", "q": [0, 1, 0]}},
-                       "certification": {"violations": 0}, "states": ["E3-V3", "V4-E2 E6-V4"]}
+                       "certification": {"violations": 0}, "states": ["E3-V3", "V4-E2 E6-V4"],
+                       "task": make_task(shape, ar, mu).to_json()}
                 pairs.append((RunSpec(shape, ar, mu, obj, tp), rec))
-    return F.Runs(shape, pairs)
+    return pairs
 
 
+def _fake_runs(shape="rect", ars=(1.0, 2.0, 3.0), **kw):
+    return F.Runs(shape, _fake_pairs(shape, ars), **kw)
+
+
+def _records(pairs, objective="velocity", two_point=True, mu=0.3):
+    """The records of one kind, sorted by AR: what a plot of that kind must show."""
+    sel = sorted((s.ar, r) for s, r in pairs
+                 if s.objective == objective and s.two_point == two_point and s.mu == mu)
+    return [a for a, _ in sel], [r["result"] for _, r in sel]
+
+
+def _line(ax, label):
+    hits = [ln for ln in ax.lines if ln.get_label() == label]
+    assert len(hits) == 1, (label, [ln.get_label() for ln in ax.lines])
+    return np.asarray(hits[0].get_xdata(), float), np.asarray(hits[0].get_ydata(), float)
+
+
+# ---------------------------------------------------------------------------
+# Saving
+# ---------------------------------------------------------------------------
 def test_save_twice_is_byte_identical(tmp_path):
     stems = []
     for run in (1, 2):
@@ -68,51 +99,322 @@ def test_save_rejects_a_stem_outside_the_manifest(tmp_path):
     plt.close(fig)
 
 
-@pytest.mark.parametrize("make", [
-    lambda r: F.plot_vm(r), lambda r: F.plot_admittance(r, 0.5), lambda r: F.plot_ycc(r),
-    lambda r: F.plot_no2p(r, 0.7), lambda r: F.plot_a12_a23(r), lambda r: F.plot_component(r, "a22", 0.3),
-    lambda r: F.plot_admittance(r, 0.3, "friction"), lambda r: F.plot_cross(r, 0.3, data={
-        "velocity, designed at μ = 0.3": (np.array([1.0, 2.0]), np.array([0.5, 0.6])),
-        "maximised friction": (np.array([1.0, 2.0]), np.array([0.9, 1.0]))})])
-def test_data_plots_carry_axis_labels_units_and_legends(make):
-    fig = make(_fake_runs())
+# ---------------------------------------------------------------------------
+# What the plots draw, against the records
+# ---------------------------------------------------------------------------
+def test_vm_plot_draws_each_records_worst_vm_bound_and_infeasible_runs():
+    pairs = _fake_pairs()
+    fig = F.plot_vm(F.Runs("rect", pairs))
     ax = fig.axes[0]
-    assert ax.get_xlabel() == "aspect ratio L/W"
-    assert ax.get_ylabel()
-    assert ax.get_legend() is not None and len(ax.get_legend().get_texts()) >= 2
+    for mu in F.MUS:
+        ar, res = _records(pairs, mu=mu)
+        x, y = _line(ax, f"Vm, μ = {mu:g}")
+        assert x.tolist() == ar
+        assert y.tolist() == [r["vm_worst"] for r in res]
+    ar, res = _records(pairs, mu=0.3)
+    x, y = _line(ax, "lower bound LB (any μ)")
+    assert x.tolist() == ar and y.tolist() == [r["vm_lower_bound"] for r in res]
+    crosses = [list(zip(ln.get_xdata(), ln.get_ydata())) for ln in ax.lines
+               if ln.get_label() == "infeasible (least-violating A)"]
+    want = []
+    for mu in F.MUS:                              # one set of crosses per μ, in order
+        ar, res = _records(pairs, mu=mu)
+        want.append([(a, r["vm_worst"]) for a, r in zip(ar, res) if r["status"] != "optimal"])
+    assert crosses == want and all(want)
+    assert "nominal speed" in ax.get_ylabel()
     plt.close(fig)
 
 
-def test_vm_plot_shows_the_lower_bound_and_marks_infeasible_runs():
-    fig = F.plot_vm(_fake_runs())
-    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
-    assert "lower bound LB (any μ)" in labels
-    assert any("infeasible" in t for t in labels)
-    assert "nominal speed" in fig.axes[0].get_ylabel()
+@pytest.mark.parametrize("mu,objective", [(0.3, "velocity"), (0.7, "velocity"), (0.3, "friction")])
+def test_admittance_plot_draws_the_records_components(mu, objective):
+    pairs = _fake_pairs()
+    fig = F.plot_admittance(F.Runs("rect", pairs), mu, objective)
+    ar, res = _records(pairs, objective, True, mu)
+    for label, (i, j) in (("a12", (0, 1)), ("a13 [1/W]", (0, 2)), ("a23 [1/W]", (1, 2)),
+                          ("a33 [1/W²]", (2, 2))):
+        x, y = _line(fig.axes[0], label)
+        assert x.tolist() == ar
+        assert y.tolist() == [r["admittance"][i][j] for r in res], label
     plt.close(fig)
+
+
+@pytest.mark.parametrize("name,get", [("ycc", lambda r: r["compliance_center"][1]),
+                                      ("a22", lambda r: r["admittance"][1][1])])
+def test_component_plot_draws_the_records_values(name, get):
+    pairs = _fake_pairs()
+    fig = F.plot_component(F.Runs("rect", pairs), name, 0.5)
+    ar, res = _records(pairs, mu=0.5)
+    x, y = _line(fig.axes[0], f"{name}, μ = 0.5")
+    assert x.tolist() == ar and y.tolist() == [get(r) for r in res]
+    if name == "ycc":
+        assert _line(fig.axes[0], "peg tip (y = −L)")[1].tolist() == [-a for a in ar]
+    plt.close(fig)
+
+
+def test_no2p_plot_draws_both_variants():
+    pairs = _fake_pairs()
+    fig = F.plot_no2p(F.Runs("rect", pairs), 0.7)
+    for tp, label in ((True, "all constraints"), (False, "no two-point constraints")):
+        ar, res = _records(pairs, "velocity", tp, 0.7)
+        x, y = _line(fig.axes[0], label)
+        assert x.tolist() == ar and y.tolist() == [r["vm_worst"] for r in res]
+    plt.close(fig)
+
+
+def test_a22_vm_scatter_and_friction_mu_max():
+    pairs = _fake_pairs()
+    runs = F.Runs("rect", pairs)
+    fig = F.plot_a22_vm(runs, 0.3)
+    ar, res = _records(pairs, mu=0.3)
+    offsets = fig.axes[0].collections[0].get_offsets()
+    assert np.array_equal(offsets, [[r["admittance"][1][1], r["vm_worst"]] for r in res])
+    plt.close(fig)
+    fig = F.plot_friction_admittance(runs)
+    lower = fig.axes[1]
+    _, fr = _records(pairs, "friction")
+    assert _line(lower, "μ_max of the admittance")[1].tolist() == [r["mu_max"] for r in fr]
+    assert _line(lower, "μ_max of the velocity A (μ = 0.3)")[1].tolist() == [r["mu_max"] for r in res]
+    plt.close(fig)
+
+
+def test_compliance_centres_are_drawn_where_the_records_put_them():
+    pairs = _fake_pairs(ars=(1.0, 2.0, 4.0))
+    fig = F.plot_cc_on_pegs(F.Runs("rect", pairs), 0.3, ars=(1, 2, 4))
+    ar, res = _records(pairs, mu=0.3)
+    dots = [ln for ln in fig.axes[0].lines if ln.get_label() == "compliance centre"]
+    got = [(float(ln.get_xdata()[0]), float(ln.get_ydata()[0])) for ln in dots]
+    want = [(1.8 * k + r["compliance_center"][0], r["compliance_center"][1])
+            for k, r in enumerate(res)]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    hollow = [ln.get_markerfacecolor() == "none" for ln in dots]
+    assert hollow == [r["status"] != "optimal" for r in res]
+    plt.close(fig)
+
+
+def test_cross_plot_draws_the_data_it_is_given():
+    data = {"velocity, designed at μ = 0.3": (np.array([1.0, 2.0]), np.array([0.5, 0.6])),
+            "maximised friction": (np.array([1.0, 2.0]), np.array([0.9, 1.0]))}
+    fig = F.plot_cross(_fake_runs(), 0.3, data=data)
+    for label, (x, y) in data.items():
+        gx, gy = _line(fig.axes[0], label)
+        assert gx.tolist() == x.tolist() and gy.tolist() == y.tolist()
+    plt.close(fig)
+
+
+@pytest.fixture(scope="module")
+def rect_runs():
+    """Committed rect runs at AR 2, 6 and 10 (every μ, objective and variant)."""
+    return F.load_runs("rect", select=lambda s: s.ar in (2.0, 6.0, 10.0))
+
+
+def test_cross_evaluation_recomputes_each_design_at_the_lower_mu(rect_runs):
+    fig = F.plot_cross(rect_runs, 0.3)
+    ax = fig.axes[0]
+    for mu_d in F.MUS:
+        x, y = _line(ax, f"velocity, designed at μ = {mu_d:g}")
+        assert x.tolist() == [2.0, 6.0, 10.0]
+        want = [recompute(rect_runs.record(a, mu_d), 0.3)["vm_worst"] for a in x]
+        np.testing.assert_allclose(y, want, rtol=1e-12)
+        if mu_d == 0.3:      # at its own μ, the record's value
+            assert y.tolist() == [rect_runs.record(a, 0.3)["result"]["vm_worst"] for a in x]
+    x, y = _line(ax, "maximised friction")
+    assert y.tolist() == [rect_runs.record(a, 0.3, "friction")["result"]["vm_worst"] for a in x]
+    plt.close(fig)
+
+
+def test_velocity_detail_bars_are_the_vertex_discrepancies(rect_runs):
+    """The bars are |v − v_i| at the peg vertices, at the dominating configuration; the
+    motion drawn is the one the optimiser evaluated (its Vm is the record's worst)."""
+    from admlib.configs import ConfigSet
+    from admlib.geometry import Task
+    from admlib.metric import ideal_twist, velocity_metric
+    from admlib.motion import resolve_motion
+    fig = F.plot_velocity_detail(rect_runs, ars=(2.0, 10.0), mu=0.3)
+    bars = [p.get_height() for p in fig.axes[0].patches]
+    want = []
+    for ar in (2.0, 10.0):
+        rec = rect_runs.record(ar, 0.3)
+        task = Task.from_json(rec["task"])
+        dom = rec["result"]["dominating"]
+        q = np.array(dom["q"], float)
+        cs = ConfigSet.from_ids(task, [dom["state"]], q[None], "velocity")
+        A = np.array(rec["result"]["admittance"], float)
+        t = resolve_motion(A[None], cs.wn, cs.wt, cs.nc, task.t0, task.mu).t[0, 0]
+        ti = ideal_twist(task, q)
+        assert float(velocity_metric(t, ti, task.peg)) == pytest.approx(rec["result"]["vm_worst"],
+                                                                       rel=1e-9)
+        d = t - ti                               # vertex velocity difference, world frame
+        R = np.array([[math.cos(q[2]), -math.sin(q[2])], [math.sin(q[2]), math.cos(q[2])]])
+        want += [float(np.hypot(*(R @ (d[:2] + d[2] * np.array([-p[1], p[0]])))))
+                 for p in task.peg]
+    np.testing.assert_allclose(bars, want, rtol=1e-9, atol=1e-12)
+    plt.close(fig)
+
+
+def test_dominating_plot_puts_each_run_on_its_state():
+    pairs = _fake_pairs()
+    fig = F.plot_dominating(F.Runs("rect", pairs))
+    ax = fig.axes[0]
+    order = [t.get_text() for t in ax.get_yticklabels()]
+    assert sorted(order) == ["E3-V3", "E7-V4"]
+    for j, mu in enumerate(F.MUS):
+        ar, res = _records(pairs, mu=mu)
+        x, y = _line(ax, f"μ = {mu:g}")
+        assert x.tolist() == ar
+        rows = np.round(y - (j - 1) * 0.12).astype(int)
+        assert [order[k] for k in rows] == [r["dominating"]["state"] for r in res]
+    # the two drawings: the most frequent single-point dominating states
+    assert [a.get_title().split(",")[0] for a in fig.axes[1:3]] == [f"(a) {order[0]}",
+                                                                    f"(b) {order[1]}"]
+    plt.close(fig)
+
+
+def test_data_plots_carry_axis_labels_units_and_legends():
+    r = _fake_runs()
+    for fig in (F.plot_vm(r), F.plot_admittance(r, 0.5), F.plot_ycc(r), F.plot_no2p(r, 0.7),
+                F.plot_a12_a23(r), F.plot_component(r, "a22", 0.3)):
+        ax = fig.axes[0]
+        assert ax.get_xlabel() == "aspect ratio L/W"
+        assert ax.get_ylabel()
+        assert ax.get_legend() is not None and len(ax.get_legend().get_texts()) >= 2
+        plt.close(fig)
 
 
 def test_runs_table_is_sorted_by_ar_and_reads_the_admittance():
     r = _fake_runs(ars=(3.0, 1.0, 2.0))
     T = r.table(0.3)
     assert T["ar"].tolist() == [1.0, 2.0, 3.0]
-    assert np.allclose(T["a13"], [-0.31, -0.32, -0.30])   # k follows the given order
+    assert np.allclose(T["a13"], [-0.34, -0.35, -0.33])   # k follows the given order
     assert np.allclose(T["ycc"], T["a13"] / T["a33"])
     assert r.record(2.1, 0.3) is r.record(2.0, 0.3)
 
 
-def test_comparison_table_has_the_theory_rows():
-    md = F.comparison_markdown(_fake_runs())
+def test_a_failed_record_is_not_a_run_to_draw():
+    spec, rec = _fake_pairs()[0]
+    failed = {"result": {"status": "failed", "error": "boom"}}
+    with pytest.raises(ValueError, match="rect AR 1 μ 0.3 velocity: a failed run"):
+        F.Runs("rect", [(spec, failed)])
+
+
+def test_comparison_table_has_the_theory_rows_and_this_data():
+    pairs = _fake_pairs()
+    md = F.comparison_markdown(F.Runs("rect", pairs))
     for key in ("plateau, μ 0.3", "dominating states", "discontinuity", "optimality gap", "0.55"):
         assert key in md
+    _, res = _records(pairs, mu=0.7)          # the longest peg is the plateau here
+    assert f"| worst Vm plateau, μ 0.7 (AR ≥ 10) | 0.75 | {res[-1]['vm_worst']:.3f} (range" in md
 
 
+# ---------------------------------------------------------------------------
+# Missing and corrupt runs
+# ---------------------------------------------------------------------------
 def test_missing_runs_raise_and_name_them(tmp_path):
     with pytest.raises(FileNotFoundError, match=r"600 of 600 tri runs are missing.*tri AR 0.2 μ 0.3 velocity"):
         F.load_runs("tri", tmp_path)
-    assert len(F.load_runs("tri", tmp_path, allow_missing=True)) == 0
+    runs = F.load_runs("tri", tmp_path, allow_missing=True)
+    assert len(runs) == 0 and len(runs.missing) == 600 and runs.allow_missing
 
 
+def _texts(fig):
+    return " ".join(t.get_text() for ax in fig.axes for t in ax.texts)
+
+
+def test_allow_missing_travels_with_the_data_not_in_a_module_flag(tmp_path):
+    tolerant = F.load_runs("tri", tmp_path, allow_missing=True)
+    fig = F.plot_vm(tolerant)
+    assert "no cached runs yet" in _texts(fig) and "no velocity runs at μ 0.3 for tri" in _texts(fig)
+    plt.close(fig)
+    # the same kind of call on strict data, after the tolerant one: not a placeholder
+    with pytest.raises(F.NoData, match="no velocity runs at μ 0.3 for tri"):
+        F.plot_vm(F.Runs("tri", []))
+    with pytest.raises(FileNotFoundError):
+        F.load_runs("tri", tmp_path)
+    md = F.comparison_markdown(tolerant)
+    assert md.startswith("*(no cached runs yet")
+    with pytest.raises(F.NoData):
+        F.comparison_markdown(F.Runs("tri", []))
+
+
+def test_a_missing_kind_of_run_is_a_placeholder_only_in_allow_missing_mode():
+    pairs = _fake_pairs(kinds=(("velocity", True, F.MUS),))      # no friction runs
+    with pytest.raises(F.NoData, match="no friction runs"):
+        F.plot_friction_admittance(F.Runs("rect", pairs))
+    plt.close("all")
+    mine = plt.figure()                                            # the caller's own figure
+    fig = F.plot_friction_admittance(F.Runs("rect", pairs, allow_missing=True))
+    assert "no friction runs at μ 0.3" in _texts(fig)
+    assert plt.get_fignums() == [mine.number, fig.number]          # the half-drawn one closed
+    plt.close("all")
+
+
+def test_allow_missing_does_not_swallow_other_errors():
+    pairs = _fake_pairs()
+    pairs[0][1]["result"]["compliance_center"] = None          # a broken record, not a missing one
+    runs = F.Runs("rect", pairs, allow_missing=True)
+    with pytest.raises(TypeError):
+        F.plot_vm(runs)
+    with pytest.raises(KeyError, match="no_such_column"):
+        F.plot_component(_fake_runs(allow_missing=True), "no_such_column")
+    pairs = _fake_pairs()
+    pairs[1][1]["result"]["admittance"] = [[1.0]]               # malformed
+    with pytest.raises(IndexError):
+        F.plot_admittance(F.Runs("rect", pairs, allow_missing=True))
+
+
+def test_a_corrupt_record_is_an_error_naming_the_file_even_in_allow_missing_mode(tmp_path):
+    spec = F.shape_specs("rect")[0]
+    p = record_path(spec, tmp_path)
+    p.parent.mkdir(parents=True)
+    p.write_text('{"schema": "admlib.run/1", "trunc')
+    for kw in ({}, {"allow_missing": True}):
+        with pytest.raises(RecordError, match=re.escape(p.name) + ": unreadable run record"):
+            F.load_runs("rect", tmp_path, **kw)
+    good = next((REPO / "data" / "runs" / "rect" / "velocity").glob("rect-ar00.20-mu0.30-*.json"))
+    rec = json.loads(good.read_text())
+    rec["result"]["vm_worst"] = "high"                           # schema-invalid
+    p.write_text(dumps(rec))
+    with pytest.raises(RecordError, match=re.escape(p.name) + ": record result.vm_worst"):
+        F.load_runs("rect", tmp_path, allow_missing=True)
+
+
+def test_a_run_not_cached_is_a_missing_run_through_the_chapter_six_chain(tmp_path):
+    with pytest.raises(FileNotFoundError, match="1 of 1 rect runs"):
+        F.load_run("rect", 6.0, 0.3, data_dir=tmp_path)
+    rec = F.load_run("rect", 6.0, 0.3, data_dir=tmp_path, allow_missing=True)
+    assert isinstance(rec, F.MissingRun) and "rect AR 6 μ 0.3 velocity" in str(rec)
+    assert str(tmp_path) in str(rec)
+    dom = F.dominating_single_state(rec)
+    sd = F.surface(rec, dom)
+    assert dom is rec and sd is rec
+    for fig in (F.plot_surface(sd), F.plot_corners(rec, dom), F.plot_compliance_center(rec),
+                F.plot_instant_centres(rec)):
+        assert "rect AR 6 μ 0.3 velocity is not cached" in _texts(fig)
+        plt.close(fig)
+    assert F.surface_summary([sd]).count("\n") == 1              # the header only
+
+
+# ---------------------------------------------------------------------------
+# Surfaces (chapter 6)
+# ---------------------------------------------------------------------------
+def test_surface_of_a_record_is_the_library_surface_with_the_records_extremals(rect_runs):
+    from admlib.surfaces import vm_surface
+    rec = rect_runs.record(6.0, 0.3)
+    sid = F.dominating_single_state(rec)
+    sd = F.surface(rec, sid, n_delta=7, n_theta=5)
+    task, A = F.runs.record_task(rec)
+    lib = vm_surface(task, A, sid, 7, 5)
+    assert np.array_equal(sd["vm"], lib.vm) and np.array_equal(sd["feasible"], lib.feasible)
+    vel = [e for e in rec["extremals"] if e["use"] == "velocity" and e["state"] == sid]
+    assert vel and sd["state_vm_worst"] == max(e["vm"] for e in vel)
+    assert sd["rec_vm_worst"] == rec["result"]["vm_worst"]
+    row = F.surface_summary([sd]).splitlines()[-1]
+    assert row.startswith(f"| rect | {sid} | {lib.max_feasible():.3f} |")
+    plt.close(F.plot_surface(sd))
+
+
+# ---------------------------------------------------------------------------
+# Manifest and notebooks
+# ---------------------------------------------------------------------------
 def test_smoke_specs_are_few_and_fast():
     s = F.smoke_specs("stake")
     assert len(s) == 6 * len(F.SMOKE_AR)
@@ -175,6 +477,9 @@ def test_run_notebooks_refuses_undeclared_parameters(tmp_path):
         F.run_notebooks(["01"], figures_dir=tmp_path, out_dir=tmp_path, allow_missing=True,
                         parameters={"bogus": 1})
     assert list(tmp_path.iterdir()) == []
+    with pytest.raises(ValueError, match="02-method.ipynb does not declare the parameters shape"):
+        F.run_notebooks(["02"], figures_dir=tmp_path, out_dir=tmp_path, allow_missing=True,
+                        parameters={"shape": "tri"})
 
 
 def test_figure_keys_resolve_to_one_manifest_row():
@@ -185,3 +490,32 @@ def test_figure_keys_resolve_to_one_manifest_row():
         F.figure("velocity-detail", "tri")
     with pytest.raises(KeyError, match="no figure '9.9'"):
         F.figure("9.9")
+
+
+# ---------------------------------------------------------------------------
+# Drawing helpers (admlib.figures.concepts)
+# ---------------------------------------------------------------------------
+def test_drawing_helpers_draw_the_parts_where_they_are():
+    import matplotlib
+    task = stake_task(6)
+    an = analyse(task)
+    ax = F.draw_task(task)
+    assert np.array_equal(ax.patches[0].get_xy()[:-1], task.fixed)       # closed polygons
+    assert np.array_equal(ax.patches[1].get_xy()[:-1], task.peg)           # assembled: q = 0
+    labels = {t.get_text() for t in ax.texts}
+    assert {f"V{k + 1}" for k in range(len(task.fixed))} <= labels
+    assert {f"E{k + 1}" for k in range(len(task.peg))} <= labels
+    s = an.state("V4-E1 E6-V3")
+    q = an.velocity.q[an.velocity.ids.index(s.id)]
+    ax = F.draw_configuration(task, s.id, q)
+    peg = task.peg @ rot2(q[2]).T + q[:2]
+    np.testing.assert_allclose(ax.patches[1].get_xy()[:-1], peg, atol=1e-12)
+    dots = np.array([[ln.get_xdata()[0], ln.get_ydata()[0]] for ln in ax.lines])
+    # the two contact points: fixed vertex V4 (on the peg edge) and peg vertex V3 (on E6)
+    np.testing.assert_allclose(dots[0], task.fixed[3], atol=1e-9)
+    np.testing.assert_allclose(dots[1], peg[2], atol=1e-9)
+    ax = F.draw_extremals(task, an.state("E3-V3"), an.constraint)
+    assert isinstance(ax, matplotlib.axes.Axes)
+    assert len(ax.patches) == 1 + an.constraint.ids.count("E3-V3")
+    assert ax.get_aspect() == 1.0
+    plt.close("all")

@@ -1,0 +1,199 @@
+"""The manifest: every figure, its stable identifier (file stem), its notebook and the
+data it reads; and saving and showing a figure under its manifest name.
+
+>>> figure("3.4").stem, figure("admittance-mu03", "tri").number
+('fig-3-4-admittance-mu03-rect', '4.4')
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..paths import FIGURES_DIR
+from .base import (APPENDIX, CHAPTER, DPI, MUS, NO2P_MU, NOTEBOOK, PDF_META, PNG_META, SHAPES,
+                   mu_slug, plt)
+
+__all__ = ["Row", "manifest_rows", "manifest_markdown", "figure", "Show", "save"]
+
+
+@dataclass(frozen=True)
+class Row:
+    """One figure: thesis number, file stem, notebook, data read."""
+
+    number: str
+    stem: str
+    notebook: str
+    data: str
+    caption: str
+
+
+def _shape_rows(shape: str) -> list[Row]:
+    c, s, nb = CHAPTER[shape], shape, NOTEBOOK[shape]
+    runs = f"data/runs/{s}/"
+    vel, fr, no2 = runs + "velocity", runs + "friction", runs + "velocity-no2p"
+    out = [("dims", "—", "peg dimensions"),
+           ("features", "— (geometry)", "feature enumeration, AR 3"),
+           ("bounds", "— (geometry)", "misalignment bounds of the tip, AR 3")]
+    out += [(f"admittance-mu{mu_slug(mu)}", vel, f"admittance components vs AR, μ {mu}")
+            for mu in MUS]
+    out += [("a22-vm", vel, "a22 against Vm, μ 0.3"),
+            ("a12-a23", vel, "a12 and a23 vs AR, μ 0.3"),
+            ("ycc", vel, "compliance centre ycc vs AR"),
+            ("dominating", vel, "dominating contact states"),
+            ("vm", vel, "worst Vm vs AR, with the lower bound LB"),
+            ("velocities", vel, "velocities at the dominating configuration")]
+    if shape == "rect":
+        out += [("velocity-detail", vel, "vertex velocity discrepancy, short vs long peg")]
+    out += [(f"no2p-mu{mu_slug(mu)}", f"{vel}, {no2}",
+             f"with and without two-point constraints, μ {mu}") for mu in NO2P_MU[shape]]
+    out += [("friction-admittance", fr, "admittance of the friction (Wiemer) optimisation"),
+            ("cross-mu03", f"{vel}, {fr}", "cross-evaluation at μ_e 0.3 (records.recompute)")]
+    return [Row(f"{c}.{k + 1}", f"fig-{c}-{k + 1}-{slug}-{s}", nb, data, cap)
+            for k, (slug, data, cap) in enumerate(out)]
+
+
+def manifest_rows() -> list[Row]:
+    """Every figure the notebooks write, in reading order."""
+    rows = []
+    ch1 = [("2", "contact-state", "an edge-vertex contact configuration"),
+           ("3", "compliance-center", "the compliance centre"),
+           ("4", "configurations", "several configurations of one E-V state"),
+           ("5", "variables", "δ and θ of a contact configuration"),
+           ("6", "ev-extremals", "E-V extremals (δ, θ box corners)"),
+           ("7", "shapes", "the three pegs")]
+    ch1_data = {"3": "data/runs/rect/velocity (AR 6, μ 0.3)"}
+    rows += [Row(f"1.{n}", f"fig-1-{n}-{slug}", "01-introduction",
+                 ch1_data.get(n, "— (geometry)"), c) for n, slug, c in ch1]
+    ch2 = [("1", "flowchart", "program flowchart (drawn simply)"),
+           ("2", "constraint-extremals", "constraint extremals of a V-E state, 13 pieces"),
+           ("3", "impossible-extremal", "a penetrating box corner"),
+           ("4", "assembled-extremal", "an extremal at the assembled region"),
+           ("5", "velocity-extremals", "velocity extremals of an E-V state"),
+           ("6", "ideal-motion", "the ideal unconstrained motion"),
+           ("7", "instant-centres", "instant centres of t_i, t_ic and t")]
+    ch2_data = {"4": "data/runs/rect/velocity (AR 6, μ 0.3)",
+                "7": "data/runs/rect/velocity (AR 6, μ 0.3)"}
+    rows += [Row(f"2.{n}", f"fig-2-{n}-{slug}", "02-method", ch2_data.get(n, "— (geometry)"), c)
+             for n, slug, c in ch2]
+    for s in SHAPES:
+        rows += _shape_rows(s)
+    n = 1
+    stems = {"surface": "surface-dominating", "corners": "corners-dominating",
+             "state": "state-inhole", "surface-inhole": "surface-inhole"}
+    caps = {"surface": "Vm over (δ, θ), dominating state",
+            "corners": "configurations at the corners of the dominating state's box",
+            "state": "the in-hole contact state",
+            "surface-inhole": "Vm over (δ, θ), in-hole state"}
+    for s in SHAPES:
+        order = ["corners", "surface"] if s == "stake" else ["surface", "corners"]
+        for kind in order + ["state", "surface-inhole"]:
+            data = f"data/runs/{s}/velocity (AR 6, μ 0.3)" if "surface" in kind else "— (geometry)"
+            rows.append(Row(f"6.{n}", f"fig-6-{n}-{stems[kind]}-{s}", "06-intermediate", data,
+                            caps[kind]))
+            n += 1
+    for s in SHAPES:
+        L = APPENDIX[s]
+        k = 1
+        for what, cap in (("a22", "a22 vs AR"), ("vm", "Vm vs AR"), ("ycc", "ycc vs AR"),
+                          ("ycc-peg", "ycc drawn on the pegs")):
+            for mu in MUS:
+                rows.append(Row(f"{L}.{k}", f"fig-{L}-{k}-{what}-mu{mu_slug(mu)}-{s}",
+                                "07-appendices", f"data/runs/{s}/velocity", f"{cap}, μ {mu}"))
+                k += 1
+    for k, s in enumerate(SHAPES):
+        rows.append(Row(f"D.{k + 2}", f"fig-D-{k + 2}-friction-{s}", "07-appendices",
+                        f"data/runs/{s}/friction", "friction optimisation: admittance and μ_max"))
+    from ..simulate.plots import ROWS as INSERTION_ROWS     # chapter 8, notebooks/08-insertion
+    rows += [Row(*r) for r in INSERTION_ROWS]
+    return rows
+
+
+_OMITTED = [("1.1", "a photograph of a compliant wrist: no data to draw"),
+            ("D.1", "a MATLAB flowchart of the friction optimisation: the same three stages "
+                    "as fig 2.1, with μ as the objective (see `02-method`)")]
+
+
+def manifest_markdown() -> str:
+    """The text of figures/MANIFEST.md."""
+    lines = ["# Figure manifest", "",
+             "Every thesis figure regenerated by the notebooks (`make figures`). Each row gives "
+             "the thesis figure number, the file (`.png` and `.pdf`, in this folder), the notebook "
+             "that draws it and the cached data it reads. Generated by "
+             "`python -m admlib figures --manifest` from `admlib.figures.manifest_rows()`.", "",
+             "| thesis fig | file | notebook | data read | content |",
+             "| --- | --- | --- | --- | --- |"]
+    for r in manifest_rows():
+        lines.append(f"| {r.number} | `{r.stem}.png` | `notebooks/{r.notebook}.ipynb` | "
+                     f"{r.data} | {r.caption} |")
+    lines += ["", "Omitted:", ""]
+    lines += [f"- Fig {n}: {why}." for n, why in _OMITTED]
+    return "\n".join(lines) + "\n"
+
+
+def figure(key: str, shape: str | None = None) -> Row:
+    """The manifest row a notebook names: a thesis figure number (``"2.1"``, ``"A.4"``),
+    or, in a shape chapter, the figure's slug in that shape's chapter
+    (``figure("admittance-mu03", "tri")`` is fig 4.4, ``fig-4-4-admittance-mu03-tri``).
+    The row's ``stem`` is the figure's stable identifier: its file name in ``figures/``
+    and its anchor in the book (``build/book/<notebook>.html#<stem>``)."""
+    rows = manifest_rows()
+    if shape is None:
+        hit = [r for r in rows if r.number == key]
+    else:
+        if shape not in CHAPTER:
+            raise ValueError(f"shape must be one of {', '.join(SHAPES)}, got {shape!r}")
+        pre = f"fig-{CHAPTER[shape]}-"
+        hit = [r for r in rows if r.stem.startswith(pre)
+               and r.stem[len(pre):].split("-", 1)[-1] == f"{key}-{shape}"]
+    if len(hit) != 1:
+        where = f"chapter {CHAPTER[shape]} ({shape})" if shape else "the manifest"
+        raise KeyError(f"no figure {key!r} in {where} (admlib.figures.manifest_rows)")
+    return hit[0]
+
+
+class Show:
+    """The notebooks' one display helper: ``show = Show(figures_dir[, shape])``, then
+    ``show(fig, "2.1")`` (or ``show(fig, "vm")`` in a shape chapter) saves the figure under
+    its manifest name (:func:`save`) and displays it with its number, caption and
+    identifier, anchored at the stem."""
+
+    def __init__(self, figures_dir=FIGURES_DIR, shape: str | None = None):
+        self.figures_dir, self.shape = Path(figures_dir or FIGURES_DIR), shape
+
+    def __call__(self, fig, key: str) -> Row:
+        from html import escape
+
+        from IPython.display import HTML, Image, display
+        row = figure(key, self.shape)
+        png = save(fig, row.stem, self.figures_dir)[0]
+        display(Image(filename=str(png), width=640))
+        display(HTML(f'<p id="{row.stem}" class="admlib-figure"><b>Fig {row.number}</b> · '
+                     f'{escape(row.caption)} · <code>{row.stem}</code></p>'))
+        return row
+
+
+_STEMS: set[str] = set()
+
+
+def _known_stems() -> set[str]:
+    if not _STEMS:
+        _STEMS.update(r.stem for r in manifest_rows())
+    return _STEMS
+
+
+def save(fig, stem: str, figures_dir=FIGURES_DIR, *, check: bool = True) -> list[Path]:
+    """Save a figure as ``<stem>.png`` and ``<stem>.pdf``, byte-reproducibly, and close it.
+
+    The stem must be a manifest row (``check``).  PNG and PDF carry no software version or
+    date, the dpi is fixed and the font is DejaVu Sans (``matplotlibrc``).
+    """
+    if check and stem not in _known_stems():
+        raise ValueError(f"figure {stem!r} is not in the manifest (admlib.figures.manifest_rows)")
+    d = Path(figures_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    out = [d / f"{stem}.png", d / f"{stem}.pdf"]
+    with plt.rc_context({"svg.hashsalt": "admlib", "pdf.compression": 6}):
+        fig.savefig(out[0], dpi=DPI, metadata=PNG_META)
+        fig.savefig(out[1], dpi=DPI, metadata=PDF_META)
+    plt.close(fig)
+    return out
