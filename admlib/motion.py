@@ -406,7 +406,8 @@ def resolve_coulomb(A, wn, wt, nc, t0, mu) -> CoulombMotion:
     cands = [(np.zeros(shape, bool), MODE_FAIL, z, z, z, z)]
     free = np.where(one, n0[:, 0] >= 0, (n0[:, 0] >= 0) & (n0[:, 1] >= 0))
     cands.append((free, MODE_FREE, z, z, z, z))
-    for i, (m_slide, m_stick) in enumerate(((MODE_ONE, MODE_STICK_ONE), (MODE_TWO, MODE_STICK_TWO))):
+    modes = ((MODE_ONE, MODE_STICK_ONE), (MODE_TWO, MODE_STICK_TWO))
+    for i, (m_slide, m_stick) in enumerate(modes):
         o = 1 - i
         rows = (one | two) if i == 0 else two
         put = (lambda p, s: (p, s, z, z)) if i == 0 else (lambda p, s: (z, z, p, s))

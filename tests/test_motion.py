@@ -8,8 +8,9 @@ from scipy.optimize import nnls
 
 from admlib.configs import ConfigSet, edge_length, parse_state, single_config, two_point_config
 from admlib.geometry import make_task, rect_task
-from admlib.motion import (MODE_BOTH, MODE_FAIL, MODE_FREE, MODE_ONE, MODE_TWO,
-                           contact_wrenches, friction_corners, resolve_motion)
+from admlib.motion import (MODE_BOTH, MODE_FAIL, MODE_FREE, MODE_JAM, MODE_ONE,
+                           MODE_STICK_ONE, MODE_STICK_TWO, MODE_TWO, contact_wrenches,
+                           friction_corners, resolve_coulomb, resolve_motion)
 from admlib.screws import admittance_from_params
 
 T0 = np.array([0.0, -1.0, 0.0])
@@ -317,3 +318,155 @@ def test_thesis_states_give_consistent_single_motions():
             assert m.valid[c, k] == (len(ref) == 1)
             if len(ref) == 1:
                 np.testing.assert_allclose(m.t[c, k], ref[0][1], atol=1e-10)
+
+
+# ---------------------------------------------------------------------------
+# resolve_coulomb: Coulomb friction with sticking (docs/theory.md §5)
+# ---------------------------------------------------------------------------
+COULOMB = {"free": MODE_FREE, "one": MODE_ONE, "two": MODE_TWO, "both": MODE_BOTH,
+           "stick1": MODE_STICK_ONE, "stick2": MODE_STICK_TWO, "jam": MODE_JAM}
+
+
+def _strictly_static(W, F, mu):
+    """Is −F = W·x for forces x = (φ1, ψ1, φ2, ψ2) strictly inside both friction cones?
+    By linear programming: the largest slack s with μφ ± ψ ≥ s (s ≤ 1) is positive."""
+    from scipy.optimize import linprog
+    G = np.zeros((4, 5))
+    for i in (0, 1):
+        for r, sgn in ((2 * i, -1.0), (2 * i + 1, 1.0)):
+            G[r, 2 * i], G[r, 2 * i + 1], G[r, 4] = -mu[i], -sgn, 1.0
+    res = linprog(c=[0, 0, 0, 0, -1.0], A_ub=G, b_ub=np.zeros(4),
+                  A_eq=np.hstack([W, np.zeros((3, 1))]), b_eq=-F,
+                  bounds=[(0, None), (None, None), (0, None), (None, None), (None, 1.0)])
+    return res.status == 0 and -res.fun > 1e-9
+
+
+def coulomb_reference(A, wn, wt, nc, t0, mu):
+    """Every consistent (mode, t) of one configuration, by enumerating each contact's
+    state (separating, sliding ±, sticking) and solving its equalities (plain loops)."""
+    from itertools import product
+    out = []
+    states = ["sep", "slide+", "slide-", "stick"]
+    for st in product(states, repeat=nc):
+        if any(s in ("slide-", "stick") and mu[i] == 0 for i, s in enumerate(st)):
+            continue                                  # a duplicate, or no sticking at μ' = 0
+        held = [i for i, s in enumerate(st) if s != "sep"]
+        if not held:
+            if all(wn[i] @ t0 >= 0 for i in range(nc)):
+                out.append(("free", t0.copy()))
+            continue
+        if len(held) == 2 and "stick" in st:
+            if st == ("stick", "stick") and _strictly_static(
+                    np.stack([wn[0], wt[0], wn[1], wt[1]], 1), np.linalg.solve(A, t0), mu):
+                out.append(("jam", np.zeros(3)))
+            continue
+        cols, rows = [], []                           # unknowns: φ_i (and ψ_i if sticking)
+        for i in held:
+            s = {"slide+": 1.0, "slide-": -1.0}.get(st[i], 0.0)
+            cols.append(wn[i] + mu[i] * s * wt[i])
+            rows.append(wn[i])
+            if st[i] == "stick":
+                cols.append(wt[i])
+                rows.append(wt[i])
+        Wc, Wr = np.stack(cols, 1), np.stack(rows, 0)
+        x = np.linalg.solve(Wr @ A @ Wc, -Wr @ t0)
+        t = t0 + A @ Wc @ x
+        ok, k = True, 0
+        for i in held:
+            phi = x[k]
+            ok &= phi > 0
+            if st[i] == "stick":
+                ok &= abs(x[k + 1]) < mu[i] * phi
+                k += 2
+            else:
+                s = 1.0 if st[i] == "slide+" else -1.0
+                ok &= mu[i] == 0 or s * (wt[i] @ t) < 0
+                k += 1
+        for i in range(nc):
+            if i not in held:
+                ok &= wn[i] @ t > 0
+        if ok:
+            if len(held) == 2:
+                name = "both"
+            else:
+                name = ("stick" if st[held[0]] == "stick" else "") + ("1" if held[0] == 0 else "2")
+                name = {"1": "one", "2": "two"}.get(name, name)
+            out.append((name, t))
+    return out
+
+
+def test_coulomb_matches_scalar_reference():
+    rng = np.random.default_rng(41)
+    A = _random_A(rng, 4)
+    wn, wt, nc = _random_contacts(rng, 400)
+    mu = rng.choice([0.0, 0.3, 0.8], size=(400, 2))
+    m = resolve_coulomb(A, wn, wt, nc, T0, mu)
+    seen = set()
+    for c in range(4):
+        for k in range(400):
+            ref = coulomb_reference(A[c], wn[k], wt[k], nc[k], T0, mu[k])
+            assert m.count[c, k] == len(ref), (c, k, ref, m.mode[c, k])
+            assert m.valid[c, k] == (len(ref) == 1)
+            if len(ref) == 1:
+                name, t = ref[0]
+                seen.add((int(nc[k]), name))
+                assert m.mode[c, k] == COULOMB[name]
+                np.testing.assert_allclose(m.t[c, k], t, atol=1e-10)
+            else:
+                assert m.mode[c, k] == MODE_FAIL
+    assert {(1, "free"), (1, "one"), (1, "stick1"), (2, "free"), (2, "one"), (2, "two"),
+            (2, "both"), (2, "stick1"), (2, "stick2"), (2, "jam")} <= seen
+
+
+def test_coulomb_is_resolve_motion_wherever_both_are_valid():
+    """The same motion wherever both models have one; at μ' = 0 (no friction, nothing to
+    stick) they are the same model."""
+    rng = np.random.default_rng(42)
+    A = _random_A(rng, 8)
+    wn, wt, nc = _random_contacts(rng, 3000)
+    for mu in (0.0, 0.3, 0.8):
+        a = resolve_motion(A, wn, wt, nc, T0, mu)
+        b = resolve_coulomb(A, wn, wt, nc, T0, mu)
+        both = a.valid & b.valid
+        assert both.mean() > 0.5
+        np.testing.assert_array_equal(a.mode[both], b.mode[both])
+        np.testing.assert_allclose(a.t[both], b.t[both], atol=1e-10)
+        if mu == 0.0:
+            np.testing.assert_array_equal(a.valid, b.valid)
+
+
+def test_coulomb_forces_and_motions_are_consistent():
+    """The reported forces give the reported motion; a jam's forces balance A⁻¹t0 inside
+    both cones; a sticking contact's point does not move."""
+    rng = np.random.default_rng(43)
+    A = _random_A(rng, 3)
+    wn, wt, nc = _random_contacts(rng, 2000)
+    m = resolve_coulomb(A, wn, wt, nc, T0, 0.8)
+    F = np.linalg.solve(A, T0)                                       # (C, 3)
+    for c in range(3):
+        for k in np.nonzero(m.valid[c])[0]:
+            f = sum(m.phi[c, k, i] * wn[k, i] + m.psi[c, k, i] * wt[k, i] for i in (0, 1))
+            if m.mode[c, k] == MODE_JAM:
+                assert np.all(m.t[c, k] == 0)
+                np.testing.assert_allclose(f, -F[c], atol=1e-9 * (1 + np.abs(F[c]).max()))
+            else:
+                np.testing.assert_allclose(m.t[c, k], T0 + A[c] @ f, atol=1e-10)
+            assert np.all(np.abs(m.psi[c, k]) <= 0.8 * m.phi[c, k] * (1 + 1e-12))
+            for i, st in ((0, MODE_STICK_ONE), (1, MODE_STICK_TWO)):
+                if m.mode[c, k] == st:
+                    assert abs(wn[k, i] @ m.t[c, k]) < 1e-9 and abs(wt[k, i] @ m.t[c, k]) < 1e-9
+    assert np.isin([MODE_JAM, MODE_STICK_ONE, MODE_STICK_TWO], m.mode).all()
+
+
+def test_coulomb_input_forms_and_errors():
+    rng = np.random.default_rng(44)
+    A = _random_A(rng, 2)
+    wn, wt, nc = _random_contacts(rng, 30)
+    a = resolve_coulomb(A, wn, wt, nc, T0, 0.4)
+    b = resolve_coulomb(A, wn, wt, nc, np.broadcast_to(T0, (30, 3)), np.full((30, 2), 0.4))
+    for f in ("t", "valid", "mode", "phi", "psi", "count"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    with pytest.raises(ValueError, match="t0 must be"):
+        resolve_coulomb(A, wn, wt, nc, np.zeros((29, 3)), 0.4)
+    with pytest.raises(ValueError, match="friction must be ≥ 0"):
+        resolve_coulomb(A, wn, wt, nc, T0, -0.1)
