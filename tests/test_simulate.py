@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from admlib.configs import ConfigSet, contact_geometry, parse_state, single_config
+from admlib.configs import (ConfigSet, contact_geometry, parse_state, single_config,
+                            two_point_config)
 from admlib.geometry import make_task, overlap_area, rect_task, rot2, tip_world
-from admlib.motion import MODE_BOTH, contact_wrenches, resolve_motion
-from admlib.screws import AdmittanceError
+from admlib.motion import (MODE_BOTH, MODE_JAM, MODE_ONE, MODE_STICK_ONE, MODE_STICK_TWO,
+                           MODE_TWO, contact_wrenches, resolve_coulomb, resolve_motion)
+from admlib.screws import AdmittanceError, point_velocity
 from admlib.simulate import OUTCOMES, StartError, random_starts, simulate
 from admlib.simulate.admittances import admittance, rcc_admittance, selected_record
 
@@ -287,13 +289,10 @@ def test_two_point_contact_begins_at_whitneys_depth(ar, theta_deg):
 
 
 def _two_point_wrenches(task, theta):
-    from admlib.configs import two_point_config
     q, dl = two_point_config(task, "V7-E4 E4-V3", theta)
     cs = ConfigSet.from_ids(task, ["V7-E4 E4-V3"], q[None])
     return cs, float(dl[0])
 
-
-THETA = -0.03
 
 
 def _applied_admittance(F):
@@ -305,63 +304,277 @@ def _applied_admittance(F):
     return np.outer(t0, t0) / (t0 @ F) + P
 
 
-def test_jamming_diagram_sides_in_force_space():
-    """Whitney's jamming diagram for a peg in two-point contact (rect AR 6, θ = −0.03,
-    μ = 0.3), in the plane of applied wrenches F pushing down (F_y = −1: the
-    (Fx/Fz, M/Fz) plane, M about the top-centre, an affine change from Whitney's moment
-    about the tip).  The peg jams when F can be balanced by contact forces inside both
-    friction cones: −F in the cone of the four cone-edge wrenches w_n ± μ·w_t.  In the
-    plane that region is bounded by the two-point line (both contacts at the cone edge
-    resisting insertion) and one one-point line per contact.  Under t = t0 + A·W·φ with
-    A·F = t0 the applied wrench is F (A⁻¹t0 = F); points just inside each side must
-    jam (no consistent LCP mode), points just outside the two-point line must slide in
-    two-point contact."""
-    task = rect_task(6.0, mu=0.3)
+# Whitney's jamming diagram (docs/theory.md §5).  Coordinates: X = F_x/F_z, Y = M/(r·F_z),
+# the applied force in the world frame with F_z = −F_y > 0 pushing in, M counter-clockwise
+# about the peg's tip centre, r = d/2.  Tilt σ = sign θ: θ < 0 holds the left tip corner
+# on the left wall (E4-V3) and the right mouth corner on the peg's right side (V7-E4),
+# θ > 0 the mirror image.  In these signs Whitney's parallelogram has the vertices
+# (σ/μ, −σ) (the tip corner's force alone on its cone edge) and (−σ/μ, σ(1 + 2λ)) (the
+# mouth corner's), λ = ℓ/(2rμ), and the two-point side of tilt σ is
+# Y = σλ − μ(1 + λ)·X between them; the one-point sides are X = ±1/μ.
+R_PEG = 0.5
+TILTS = {-1: "V7-E4 E4-V3", 1: "V4-E2 E6-V4"}
+JAMS = (MODE_STICK_ONE, MODE_STICK_TWO, MODE_JAM)
+
+
+def _whitney_wrench(task, theta, X, Y):
+    """Body wrench (at the body origin) of the applied (X, Y) with F_z = 1."""
+    X, Y = np.broadcast_arrays(np.asarray(X, float), np.asarray(Y, float))
+    f = np.stack([X, -np.ones_like(X)], -1) @ rot2(theta)          # world → body
+    tx, ty = task.tip
+    m = Y * R_PEG + tx * f[..., 1] - ty * f[..., 0]                 # moment about T → origin
+    return np.concatenate([f, m[..., None]], -1)
+
+
+def _whitney_xy(task, theta, F):
+    fw = F[..., :2] @ rot2(theta).T                                # body → world
+    tx, ty = task.tip
+    mt = F[..., 2] - (tx * F[..., 1] - ty * F[..., 0])
+    return np.stack([fw[..., 0], mt / R_PEG], -1) / (-fw[..., 1:2])
+
+
+def _diagram(task, sigma, theta, mu):
+    """The two-point state of tilt σ at θ, its contact points (body), the cone edge of
+    each contact that resists insertion, and the diagram's vertex of each: the applied
+    (X, Y) that contact's force alone balances, on that edge."""
+    state = TILTS[sigma]
+    q, _ = two_point_config(task, state, theta)
+    cs = ConfigSet.from_ids(task, [state], q[None])
+    R = rot2(theta)
+    d = dict(cs=cs, theta=theta, kind=[], p=[], edge=[], vertex=[])
+    for i, c in enumerate(parse_state(task, state)):
+        p, _, _ = contact_geometry(task, c, q)
+        wn, wt = cs.wn[0, i], cs.wt[0, i]
+        s = 1.0 if (R @ wt[:2])[1] > 0 else -1.0                    # friction force upwards
+        g = wn + mu * s * wt
+        d["kind"].append(c.kind)
+        d["p"].append(np.asarray(p, float))
+        d["edge"].append(g)
+        d["vertex"].append(_whitney_xy(task, theta, -g))
+    d["vertex"] = np.array(d["vertex"])
+    d["ell"] = float(d["p"][d["kind"].index("VE")][1] - task.tip[1])   # mouth corner above the tip
+    d["lam"] = d["ell"] / (2 * R_PEG * mu)
+    return d
+
+
+def _centred(p, c=0.05, a=1.0):
+    """An admittance with its compliance centre at body point p: a force through p
+    translates the peg (a·f), a couple turns it about p (c·m)."""
+    S = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [p[1], -p[0], 1.0]])
+    return S.T @ np.diag([a, a, c]) @ S
+
+
+def _apply(d, A, XY, mu, task):
+    """Motions under A with the applied wrench F(X, Y) (t0 = A·F), both models."""
+    XY = np.atleast_2d(XY)
+    F = _whitney_wrench(task, d["theta"], XY[:, 0], XY[:, 1])
+    n = len(F)
+    cs = d["cs"]
+    wn, wt, nc = np.repeat(cs.wn, n, 0), np.repeat(cs.wt, n, 0), np.repeat(cs.nc, n)
+    mc = resolve_coulomb(A[None], wn, wt, nc, F @ A, mu)
+    mr = [resolve_motion(A[None], wn[:1], wt[:1], nc[:1], F[k] @ A, mu) for k in range(n)]
+    return F, mc, mr
+
+
+def _thesis_agrees(cs, A, F, m, mc, k, held):
+    """The thesis model (resolve_motion) against the Coulomb motion mc at sample k:
+    where the nominal motion A·F drives every held contact's sliding the way it goes
+    (friction fixed by the nominal sliding, docs/theory.md §5) it finds the same motion;
+    where it does not, it has none."""
+    slip0 = cs.wt[0] @ (A @ F)
+    slip = cs.wt[0] @ mc.t[0, k]
+    if all(np.sign(slip0[j]) == np.sign(slip[j]) for j in held):
+        assert m.valid[0, 0] and m.mode[0, 0] == mc.mode[0, k]
+        np.testing.assert_allclose(m.t[0, 0], mc.t[0, k], atol=1e-12)
+    else:
+        assert not m.valid[0, 0]
+
+
+def _world_velocity(d, t, p):
+    return point_velocity(t, p) @ rot2(d["theta"]).T
+
+
+@pytest.mark.parametrize("ar,theta", [(6.0, 0.03), (20.0, 0.01), (200.0, 0.001)])
+def test_jamming_diagram_vertices_are_whitneys(ar, theta):
+    """The diagram's vertices and two-point sides from the library's contact wrenches: in
+    closed form (exact planar geometry) a vertex is (X_i, −(ρ_x + ρ_y·X_i)/r), X_i =
+    −f_x/f_y of the world cone-edge force f and ρ the contact point from the tip; at
+    small θ they are Whitney's, to first order in θ."""
     mu = 0.3
-    cs, ell = _two_point_wrenches(task, THETA)
-    wn, wt = cs.wn[0], cs.wt[0]
-    gens = [wn[i] + s * mu * wt[i] for i in (0, 1) for s in (1.0, -1.0)]
-    sides = []
-    for i in range(4):
-        for j in range(4):
-            if i == j or gens[i][1] <= 0:
-                continue
-            nrm = np.cross(gens[i], gens[j])
-            others = [gens[k] @ nrm for k in range(4) if k not in (i, j)]
-            if not (all(o > 1e-12 for o in others) or all(o < -1e-12 for o in others)):
-                continue                                   # not a face of the cone
-            nrm = nrm if all(o > 0 for o in others) else -nrm       # into the cone
-            pi = gens[i] / gens[i][1]                      # on the face, at (−F)_y = 1
-            if gens[j][1] > 0:
-                if j < i:
-                    continue
-                pt, kind = 0.5 * (pi + gens[j] / gens[j][1]), "two-point"
-            else:
-                d = gens[i] * (-gens[j][1]) + gens[j] * gens[i][1]   # along the face, y = 0
-                pt, kind = pi + 0.5 * d / np.linalg.norm(d), "one-point"
-            sides.append((kind, i // 2 if kind == "one-point" else -1, pt, nrm))
-    assert sorted(k for k, _, _, _ in sides) == ["one-point", "one-point", "two-point"]
-    for kind, contact, pt, nrm in sides:
-        step = np.array([nrm[0], 0.0, nrm[2]])
-        step /= np.linalg.norm(step)
-        for eps in (1e-3, -1e-3):
-            F = -(pt + eps * step)                         # F_y = −1
-            A = _applied_admittance(F)[None]
-            m = resolve_motion(A, cs.wn, cs.wt, cs.nc, task.t0, mu)
-            if eps > 0:                                    # inside: jammed
-                assert not m.valid[0, 0], (kind, F, m.mode)
-            elif kind == "two-point":                      # outside: slides, both held
-                assert m.valid[0, 0] and m.mode[0, 0] == MODE_BOTH, (F, m.mode)
-                assert m.t[0, 0] @ task.t0 > 0             # inward
-            else:
-                # A one-point line is a face of one contact's whole friction cone:
-                # crossing it, that contact's force leaves the cone edge that opposes
-                # the nominal sliding (its friction reverses or it sticks).  The
-                # thesis's model fixes friction by the nominal sliding and has no
-                # sticking mode (docs/theory.md §5), so it finds no valid motion on
-                # either side: the model's jam region extends past Whitney's one-point
-                # lines, and only its two-point line is reproduced.
-                assert not m.valid[0, 0], (F, m.mode)
+    task = rect_task(ar, mu=mu)
+    for sigma in (-1, 1):
+        th = sigma * theta
+        d = _diagram(task, sigma, th, mu)
+        lam = d["lam"]
+        assert abs(d["ell"] - (1.1 - math.cos(th)) / math.sin(abs(th))) < 1e-9   # the depth ℓ
+        for i in (0, 1):
+            f = rot2(th) @ d["edge"][i][:2]
+            rho = rot2(th) @ (d["p"][i] - np.array(task.tip))
+            X = -f[0] / f[1]
+            np.testing.assert_allclose(d["vertex"][i], [X, -(rho[0] + rho[1] * X) / R_PEG],
+                                       rtol=1e-12, atol=1e-12)
+            want = ([sigma / mu, -sigma] if d["kind"][i] == "EV"
+                    else [-sigma / mu, sigma * (1 + 2 * lam)])
+            err = np.abs(d["vertex"][i] - want)
+            bound = 5 * theta * np.maximum(1.0, np.abs(want))
+            assert np.all(err <= bound), (sigma, i, d["vertex"][i], want)
+        (x0, y0), (x1, y1) = d["vertex"]
+        slope = (y1 - y0) / (x1 - x0)
+        icpt = y0 - slope * x0
+        assert abs(slope / (-mu * (1 + lam)) - 1) <= 3 * theta, (slope, -mu * (1 + lam))
+        assert abs(icpt / (sigma * lam) - 1) <= 3 * theta, (icpt, sigma * lam)
+
+
+@pytest.mark.parametrize("sigma", [-1, 1])
+def test_jamming_diagram_two_point_sides(sigma):
+    """Each two-point side: the applied forces that both contacts balance on their
+    insertion-resisting cone edges (both sliding).  Just outside, −F is inside the cone
+    of the four edges: the peg is held at rest (MODE_JAM, t = 0, the reported forces in
+    equilibrium with F and inside both cones); just inside, both contacts slide into the
+    hole.  The statics do not involve A; the side is checked under five admittances."""
+    mu = 0.3
+    task = rect_task(6.0, mu=mu)
+    d = _diagram(task, sigma, sigma * 0.03, mu)
+    V0, V1 = d["vertex"]
+    side = V1 - V0
+    nrm = np.array([-side[1], side[0]]) / np.hypot(*side)
+    nrm *= -sigma * np.sign(nrm[1])                               # into the parallelogram
+    fr = np.array([0.1, 0.3, 0.5, 0.7, 0.9])
+    P = V0 + fr[:, None] * side
+    cs = d["cs"]
+    W = np.stack([cs.wn[0, 0], cs.wt[0, 0], cs.wn[0, 1], cs.wt[0, 1]], 1)
+    agree = 0
+    for A in (_centred(task.tip, 0.05), _centred(task.tip, 1.0), _centred(d["p"][0], 1.0),
+              _centred(d["p"][1], 1.0), _centred((0.0, -3.0), 0.2, 3.0)):
+        for eps in (1e-6, 1e-3):
+            F, mc, mr = _apply(d, A, P + eps * nrm, mu, task)          # inside: slides
+            assert np.all(mc.valid) and np.all(mc.mode == MODE_BOTH), mc.mode
+            for i in (0, 1):
+                assert np.all(_world_velocity(d, mc.t[0], d["p"][i])[:, 1] < 0)   # slips in
+            for k, m in enumerate(mr):
+                _thesis_agrees(cs, A, F[k], m, mc, k, [0, 1])
+                agree += bool(m.valid[0, 0])
+            F, mc, mr = _apply(d, A, P - eps * nrm, mu, task)          # outside: held at rest
+            assert np.all(mc.valid) and np.all(mc.mode == MODE_JAM), mc.mode
+            assert np.all(mc.t == 0.0)
+            x = np.stack([mc.phi[0, :, 0], mc.psi[0, :, 0], mc.phi[0, :, 1], mc.psi[0, :, 1]], -1)
+            np.testing.assert_allclose(x @ W.T, -F, atol=1e-9 * np.abs(F).max())
+            assert np.all(np.abs(mc.psi[0]) <= mu * mc.phi[0] * (1 + 1e-9))
+            assert not any(m.valid[0, 0] for m in mr)                # the thesis model: no motion
+    assert agree >= 30                                            # of 50 inside points
+    # the control law's own t0 (A chosen with A·F = t0, as in the simulator)
+    for eps, inside in ((1e-3, True), (-1e-3, False)):
+        for XY in P + eps * nrm:
+            F = _whitney_wrench(task, d["theta"], *XY)
+            A = _applied_admittance(F)
+            mc = resolve_coulomb(A[None], cs.wn, cs.wt, cs.nc, task.t0, mu)
+            m = resolve_motion(A[None], cs.wn, cs.wt, cs.nc, task.t0, mu)
+            assert mc.valid[0, 0] and mc.mode[0, 0] == (MODE_BOTH if inside else MODE_JAM)
+            assert m.valid[0, 0] == inside and (not inside or m.t[0, 0] @ task.t0 > 0)
+
+
+@pytest.mark.parametrize("sigma,contact", [(-1, 0), (-1, 1), (1, 0), (1, 1)])
+def test_jamming_diagram_one_point_sides(sigma, contact):
+    """Each one-point side X = X_i (±1/μ at small θ): the force ratio at which contact
+    i's force alone, on its cone edge, balances the applied force, the other contact
+    at zero force.  With the compliance centre at that contact (a couple turns the peg
+    about it, as Whitney's one-point analysis assumes) the other contact separates
+    along the whole side; just inside, contact i slides into the hole; just outside, it
+    sticks and the peg only turns about it (MODE_STICK_*: no sliding, the peg does not
+    advance).  The thesis model slides inside and has no valid motion outside."""
+    mu = 0.3
+    task = rect_task(6.0, mu=mu)
+    d = _diagram(task, sigma, sigma * 0.03, mu)
+    i, o = contact, 1 - contact
+    Vi, Vo = d["vertex"][i], d["vertex"][o]
+    inward = np.sign(Vo[0] - Vi[0])
+    fr = np.array([0.05, 0.3, 0.5, 0.7, 0.95])
+    Y = Vi[1] - sigma * fr * 2 * d["lam"]                         # along the parallelogram side
+    slide, stick = (MODE_ONE, MODE_STICK_ONE) if i == 0 else (MODE_TWO, MODE_STICK_TWO)
+    for c in (0.05, 1.0, 20.0):
+        A = _centred(d["p"][i], c)
+        for eps in (1e-6, 1e-3):
+            XY = np.stack([np.full_like(Y, Vi[0] + inward * eps), Y], -1)
+            F, mc, mr = _apply(d, A, XY, mu, task)                   # inside: slides
+            assert np.all(mc.valid) and np.all(mc.mode == slide), mc.mode
+            assert np.all(_world_velocity(d, mc.t[0], d["p"][i])[:, 1] < 0)
+            for k, m in enumerate(mr):
+                _thesis_agrees(d["cs"], A, F[k], m, mc, k, [i])
+                assert m.valid[0, 0]
+            XY[:, 0] = Vi[0] - inward * eps
+            _, mc, mr = _apply(d, A, XY, mu, task)                   # outside: sticks
+            assert np.all(mc.valid) and np.all(mc.mode == stick), mc.mode
+            v = _world_velocity(d, mc.t[0], d["p"][i])
+            assert np.all(np.abs(v) <= 1e-12 * np.abs(mc.t[0]).max())        # turns about it
+            assert np.all(np.abs(mc.t[0, :, 2]) > 0)
+            assert np.all(np.abs(mc.psi[0, :, i]) < mu * mc.phi[0, :, i])
+            assert not any(m.valid[0, 0] for m in mr)
+
+
+def test_one_point_side_follows_the_compliance_centre():
+    """Away from the contact's own compliance centre the one-point side tilts about its
+    vertex: sticking needs the contact force f = −F_f + k_f·(ξ·F)/(ξ·A⁻¹ξ) inside the
+    cone, ξ the rotation about the contact point and k_f the force of A⁻¹ξ (zero only
+    for a compliance centre at the contact).  Whitney's wrist, centred at the tip,
+    moves the mouth corner's side from X ≈ 3.0 to X ≈ 3.7–5.2 (θ = −0.03, rotational
+    compliance 1)."""
+    mu = 0.3
+    task = rect_task(6.0, mu=mu)
+    d = _diagram(task, -1, -0.03, mu)
+    A = _centred(task.tip, 1.0)
+    i = d["kind"].index("VE")
+    p = d["p"][i]
+    xi = np.array([p[1], -p[0], 1.0])
+    k = np.linalg.solve(A, xi)
+    e = d["edge"][i][:2]
+
+    def cross(X, Y):
+        F = _whitney_wrench(task, d["theta"], X, Y)
+        f = -F[:2] + k[:2] * (xi @ F) / (xi @ k)
+        return f[0] * e[1] - f[1] * e[0]
+
+    Vi = d["vertex"][i]
+    assert abs(cross(*Vi)) < 1e-12                                 # through the vertex
+    slide, stick = (MODE_ONE, MODE_STICK_ONE) if i == 0 else (MODE_TWO, MODE_STICK_TWO)
+    for Y in Vi[1] + np.array([0.3, 0.5, 0.7, 0.95]) * 2 * d["lam"]:
+        X = -cross(0.0, Y) / (cross(1.0, Y) - cross(0.0, Y))
+        assert X > Vi[0] + 0.5                                     # not Whitney's X = X_i
+        _, mc, _ = _apply(d, A, [[X - 1e-6, Y], [X + 1e-6, Y], [Vi[0] + 0.1, Y]], mu, task)
+        assert mc.mode[0].tolist() == [slide, stick, slide]
+
+
+@pytest.mark.parametrize("sigma", [-1, 1])
+def test_jamming_diagram_whole_plane(sigma):
+    """With a wrist compliant in translation against rotation (a/(c·ℓ²) ≈ 10³, so
+    that k_f → 0 at both contacts) the whole diagram holds at once: every applied (X, Y)
+    of a 49 × 81 grid more than a hair (0.02 in X, 0.05 in Y) inside tilt σ's part of the
+    parallelogram (between the one-point sides, on the inner side of its own two-point
+    side) moves the peg in; every one outside jams (MODE_JAM or MODE_STICK_*), and the
+    thesis model has no valid motion there.  Beyond the other tilt's two-point side the
+    peg still moves: it turns towards the opposite two-point contact, where that side
+    decides."""
+    mu = 0.3
+    task = rect_task(6.0, mu=mu)
+    d = _diagram(task, sigma, sigma * 0.03, mu)
+    (x0, y0), (x1, y1) = d["vertex"]
+    xl, xr = sorted([x0, x1])
+    X, Y = np.meshgrid(np.linspace(-6, 6, 49), np.linspace(-40, 40, 81))
+    X, Y = X.ravel(), Y.ravel()
+    yline = y0 + (X - x0) * (y1 - y0) / (x1 - x0)
+    beyond = -sigma * (Y - yline)                                  # > 0 on the inner side
+    inside = (X > xl + 0.02) & (X < xr - 0.02) & (beyond > 0.05)
+    outside = (X < xl - 0.02) | (X > xr + 0.02) | (beyond < -0.05)
+    XY = np.stack([X, Y], -1)[inside | outside]
+    inside = inside[inside | outside]
+    A = _centred(task.tip, 1e-4)
+    F, mc, mr = _apply(d, A, XY, mu, task)
+    tip_v = _world_velocity(d, mc.t[0], np.array(task.tip))
+    moves = mc.valid[0] & ~np.isin(mc.mode[0], JAMS) & (tip_v[:, 1] < 0)
+    jams = mc.valid[0] & np.isin(mc.mode[0], JAMS)
+    assert np.all(moves[inside]) and np.all(jams[~inside])
+    assert {int(m) for m in mc.mode[0, ~inside]} == set(JAMS)
+    valid_rm = np.array([m.valid[0, 0] for m in mr])
+    assert np.all(valid_rm == inside)
 
 
 def test_wedging_needs_two_point_contact_shallower_than_mu_d():
