@@ -56,23 +56,56 @@ def test_no_two_point_option():
     assert an.ids == RECT6[:6]
 
 
+def _wedged(L, theta):
+    """Whether the rectangular peg of AR L, turned by θ, can touch both the left mouth
+    corner (fixed V4, on its left side E2) and the right hole wall (fixed E6, with its
+    bottom-right corner V4) without overlapping the fixed part: the two-point state
+    V4-E2 E6-V4, computed without admlib's contact code (shapely for the overlap)."""
+    from shapely.affinity import rotate, translate
+    from shapely.geometry import Polygon
+    task = rect_task(L)
+    a = task.fixed[6][0]                                   # the hole half-width, 0.55
+    c, s = math.cos(theta), math.sin(theta)
+    x = a - (0.5 * c + L * s)                               # corner V4 = (0.5, −L) on x = a
+    d = (-a - x + 0.5 * c) / s                              # the left side through (−a, 0)
+    y = 0.5 * s + d * c
+    corner_y = y + 0.5 * s - L * c
+    tip = (x + L * s, y - L * c)
+    b = task.bounds
+    if not (0 < d < L and -L < corner_y < 0):              # both contacts inside their edges
+        return False
+    if not (y > task.y_assembled and b.x_tip[0] <= tip[0] <= b.x_tip[1]
+            and b.y_tip[0] <= tip[1] + L <= b.y_tip[1] and b.theta[0] <= theta <= b.theta[1]):
+        return False
+    peg = translate(rotate(Polygon(task.peg), theta, origin=(0, 0), use_radians=True), x, y)
+    return peg.intersection(Polygon(task.fixed)).area < 1e-9
+
+
 def test_rect_two_point_onset():
-    """No two-point states at AR 1.1, some at 1.25; onset by bisection to 1e-3."""
+    """No two-point states at AR 1.1, some at 1.25; the onset found by bisecting the
+    enumeration to 1e-3 agrees with an independent one (shapely, a θ scan) and with
+    the closed form."""
     def has_two(ar):
         return any(s.kind == "two-point" for s in C.enumerate_states(rect_task(ar)))
-    assert not has_two(1.1)
-    assert has_two(1.25)
-    lo, hi = 1.1, 1.25
-    while hi - lo > 1e-3:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if has_two(mid) else (mid, hi)
-    onset = 0.5 * (lo + hi)
-    assert 1.1 < onset < 1.25
-    # the analytic onset: θ = 5° bound, peg corner on the far wall ((L−δ)·sin5° + cos5° = 1.1)
+
+    def bisect(pred, lo=1.1, hi=1.25, tol=1e-3):
+        assert not pred(lo) and pred(hi)
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if pred(mid) else (mid, hi)
+        return 0.5 * (lo + hi)
+
+    thetas = np.linspace(1e-4, math.pi / 36, 400)
+    onset = bisect(has_two)
+    independent = bisect(lambda L: any(_wedged(L, th) for th in thetas), tol=1e-4)
+    assert abs(onset - independent) < 1.5e-3
+    # the closed form: θ = 5° bound, peg corner on the far wall ((L−δ)·sin5° + cos5° = 1.1)
     # and the top just above y_s ((δ·cos5° + 0.5·sin5°) = 0.1)
     s5, c5 = math.sin(math.pi / 36), math.cos(math.pi / 36)
     analytic = (1.1 - c5) / s5 + (0.1 - 0.5 * s5) / c5
-    assert abs(onset - analytic) < 2e-3
+    assert abs(independent - analytic) < 2e-4
+    assert abs(onset - analytic) < 1.5e-3
+    assert not has_two(analytic - 2e-3) and has_two(analytic + 2e-3)
 
 
 # ---------------------------------------------------------------------------

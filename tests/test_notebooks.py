@@ -1,14 +1,20 @@
-"""Execute every chapter notebook with papermill in smoke mode and check that each writes
-the figures its manifest rows name (issue 6)."""
+"""The chapter notebooks: executed with papermill in smoke mode, each writes the figures
+its manifest rows name (issue 6); and each parameter the driver passes takes effect in
+the notebook itself (a notebook that ignored one could not pass these)."""
+import hashlib
+import re
 import time
 from pathlib import Path
 
+import nbformat
+import papermill as pm
 import pytest
 
 from admlib import figures as F
 
 REPO = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted(p.stem for p in (REPO / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+CHAPTERS = {"03-rectangular": "rect", "04-triangular": "tri", "05-stake": "stake"}
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +26,28 @@ def executed(tmp_path_factory):
     t = time.perf_counter()
     times = F.run_notebooks(data_dir=cache, figures_dir=figs, out_dir=out, smoke=True, jobs=2,
                             log=lambda m: None)
-    return {"figures": figs, "executed": out, "times": times, "total": time.perf_counter() - t}
+    return {"cache": cache, "figures": figs, "executed": out, "times": times,
+            "total": time.perf_counter() - t}
+
+
+def _stdout(path) -> str:
+    nb = nbformat.read(path, as_version=4)
+    return "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
+                   for o in c.get("outputs", []) if o.get("output_type") == "stream")
+
+
+def _execute(nb, tmp_path, **parameters):
+    """Run one notebook with papermill directly (not through the driver, whose own checks
+    would stop a bad parameter before the notebook saw it)."""
+    out = tmp_path / f"{nb}.ipynb"
+    pm.execute_notebook(str(REPO / "notebooks" / f"{nb}.ipynb"), str(out), kernel_name="python3",
+                        parameters={"figures_dir": str(tmp_path / "figures"), **parameters},
+                        cwd=str(REPO), progress_bar=False, log_output=False)
+    return out
+
+
+def _sha(p):
+    return hashlib.sha256(Path(p).read_bytes()).hexdigest()
 
 
 def test_every_notebook_ran(executed):
@@ -42,3 +69,54 @@ def test_no_figure_outside_the_manifest(executed):
     stems = {r.stem for r in F.manifest_rows()}
     extra = {p.stem for p in executed["figures"].iterdir()} - stems
     assert not extra
+
+
+@pytest.mark.parametrize("nb", sorted(CHAPTERS))
+def test_a_shape_chapter_reads_the_smoke_set_of_its_shape(executed, nb):
+    """smoke and data_dir reached the chapter: it loaded exactly its shape's smoke runs,
+    and the cache it read from is the one given (the runs are there, nowhere else)."""
+    shape = CHAPTERS[nb]
+    n = len(F.smoke_specs(shape))
+    assert re.search(rf"^{n} runs$", _stdout(executed["executed"] / f"{nb}.ipynb"), re.M)
+    assert len(list((executed["cache"] / "runs" / shape).glob("*/*.json"))) == n
+
+
+@pytest.mark.parametrize("nb", NOTEBOOKS)
+def test_data_dir_takes_effect(tmp_path, nb):
+    """Pointed at an empty folder (and not allowed to compute or skip), every notebook
+    fails, naming that folder: it read its data from data_dir, not from data/."""
+    assert "data_dir" in F.notebook_parameters(REPO / "notebooks" / f"{nb}.ipynb")
+    empty = tmp_path / "empty-cache"
+    empty.mkdir()
+    with pytest.raises(pm.PapermillExecutionError) as e:
+        _execute(nb, tmp_path, data_dir=str(empty), smoke=False, recompute=False,
+                 allow_missing=False)
+    assert e.value.ename == "FileNotFoundError"
+    assert str(empty) in e.value.evalue
+    assert list(empty.iterdir()) == []                    # and wrote nothing there
+
+
+@pytest.mark.parametrize("nb,other", [("03-rectangular", "tri"), ("04-triangular", "stake"),
+                                      ("05-stake", "rect")])
+def test_shape_takes_effect(tmp_path, nb, other):
+    """A shape chapter run with another shape loads that shape's runs."""
+    with pytest.raises(pm.PapermillExecutionError) as e:
+        _execute(nb, tmp_path, shape=other, data_dir=str(tmp_path), smoke=False,
+                 allow_missing=False)
+    assert f"600 of 600 {other} runs are missing" in e.value.evalue
+
+
+def test_allow_missing_takes_effect(executed, tmp_path):
+    """With no runs and allow_missing the introduction completes: the figures of cached
+    runs are placeholders (other bytes than the smoke run's), the geometry figures the
+    same bytes."""
+    empty = tmp_path / "empty-cache"
+    empty.mkdir()
+    _execute("01-introduction", tmp_path, data_dir=str(empty), smoke=False, recompute=False,
+             allow_missing=True)
+    mine, smoke = tmp_path / "figures", executed["figures"]
+    data = F.figure("1.3").stem                    # the compliance centre, from a run record
+    assert _sha(mine / f"{data}.png") != _sha(smoke / f"{data}.png")
+    for key in ("1.2", "1.4", "1.7"):             # geometry only
+        stem = F.figure(key).stem
+        assert _sha(mine / f"{stem}.png") == _sha(smoke / f"{stem}.png"), stem

@@ -242,10 +242,20 @@ def test_every_record_in_data_validates_against_the_schema():
 
 
 def test_recompute_matches_the_record(rec):
+    """From the record alone, the values the optimiser recorded: per extremal and worst."""
+    assert rec["result"]["vm_worst"] > 0 and rec["result"]["min_margin"] is not None
     r = recompute(rec)
     assert r["vm_worst"] == pytest.approx(rec["result"]["vm_worst"], rel=1e-9)
-    assert rec["result"]["min_margin"] is not None
     assert r["min_margin"] == pytest.approx(rec["result"]["min_margin"], rel=1e-9, abs=1e-12)
+    assert len(r["vm"]) == len(r["margin"]) == len(rec["extremals"])
+    for e, vm, m in zip(rec["extremals"], r["vm"], r["margin"]):
+        if e["use"] == "velocity":
+            assert vm == pytest.approx(e["vm"], rel=1e-9), e
+        else:
+            assert vm is None
+        assert (m is None) == (e["margin"] is None), e
+        if m is not None:
+            assert m == pytest.approx(e["margin"], rel=1e-9, abs=1e-12), e
 
 
 def test_cross_evaluation_at_lower_friction_keeps_guidance(rec):
@@ -287,8 +297,18 @@ def test_cli_optimize_to_stdout_and_evaluate(tmp_path):
     assert out.returncode == 0, out.stderr
     rec = check_record(json.loads(out.stdout))
     assert rec["task"]["shape"] == "tri"
+    assert rec["result"]["vm_worst"] > 0 and rec["result"]["min_margin"] is not None
     p = tmp_path / "r.json"
     p.write_text(out.stdout)
+    # at the design μ, evaluate gives back what the optimiser recorded
+    ev = _cli("evaluate", str(p), "--json")
+    assert ev.returncode == 0, ev.stderr
+    got = json.loads(ev.stdout)
+    assert got["mu"] == 0.3
+    assert got["vm_worst"] == pytest.approx(rec["result"]["vm_worst"], rel=1e-9)
+    assert got["min_margin"] == pytest.approx(rec["result"]["min_margin"], rel=1e-9, abs=1e-12)
+    assert got["force_guided"] == (rec["result"]["min_margin"] >= rec["task"]["margin_min"])
+    # at a lower μ, the recomputation at that μ
     ev = _cli("evaluate", str(p), "--mu", "0.1", "--json")
     assert ev.returncode == 0, ev.stderr
     got = json.loads(ev.stdout)

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import distributed              # pinned (environment.txt): the Dask executor is tested, never skipped
 import pytest
 
 from admlib.records import read_record
@@ -48,7 +49,6 @@ def test_parse_range_errors():
 
 
 def test_dask_cluster_gives_the_same_records_as_local_processes(tmp_path):
-    distributed = pytest.importorskip("distributed")
     specs = _specs()
     assert len(specs) == 12
     local = tmp_path / "local"
@@ -99,19 +99,24 @@ def test_corrupt_record_is_detected_and_recomputed(tmp_path):
     specs = _specs()[:3]
     run_sweep(specs, tmp_path, workers=1, progress=False)
     p = record_path(specs[1], tmp_path)
-    good = read_record(p)
-    p.write_text(p.read_text()[:100])                       # truncated: corrupt JSON
+    good_p = read_record(p)
+    truncated = p.read_text()[:100]
+    p.write_text(truncated)                                 # truncated: corrupt JSON
     q = record_path(specs[2], tmp_path)
+    good_q = read_record(q)
     bad = json.loads(q.read_text())
-    bad["result"]["admittance"] = [[1, 0, 0], [0, 1, 0], [0, 0, -1]]   # schema-invalid
+    bad["result"]["admittance"] = [[1, 0, 0], [0, 1, 0], [0, 0, -1]]   # not positive definite
     q.write_text(json.dumps(bad))
     logs = []
     c = run_sweep(specs, tmp_path, workers=1, progress=False, log=logs.append)
     assert c["cached"] == 1 and c["done"] == 2
-    assert sum("corrupt cache file" in m for m in logs) == 2
-    assert any(str(p.name) in m for m in logs) and any(str(q.name) in m for m in logs)
-    assert _strip(read_record(p)) == _strip(good)
-    assert p.with_suffix(".corrupt").exists()               # the bad file is kept, not lost
+    corrupt = [m for m in logs if "corrupt cache file" in m]
+    assert len(corrupt) == 2
+    assert sum(p.name in m and "unreadable run record" in m for m in corrupt) == 1
+    assert sum(q.name in m and "not positive definite" in m for m in corrupt) == 1
+    for path, good, kept in ((p, good_p, truncated), (q, good_q, json.dumps(bad))):
+        assert _strip(read_record(path)) == _strip(good), path.name     # recomputed, the same
+        assert path.with_suffix(".corrupt").read_text() == kept         # the bad file is kept
 
 
 def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
