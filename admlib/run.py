@@ -18,7 +18,7 @@ from . import __version__
 from .configs import ConfigSet
 from .contact import analyse
 from .geometry import Task
-from .metric import ideal_twist, second_moments, velocity_metric
+from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
 from .records import check_record
 from .screws import compliance_center

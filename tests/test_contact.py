@@ -266,7 +266,8 @@ def test_fast_depth_equals_geometry_depth():
     for task in TASKS.values():
         q = np.column_stack([rng.uniform(-2, 2, 3000), rng.uniform(-1, 4, 3000),
                              rng.uniform(-0.1, 0.1, 3000)])
-        assert np.allclose(C._depth(task, q), penetration_depth(task, q), atol=1e-12, rtol=0)
+        from admlib.feasibility import _depth
+        assert np.allclose(_depth(task, q), penetration_depth(task, q), atol=1e-12, rtol=0)
 
 
 def test_feasibility_agrees_with_shapely_on_contacts(analysis):

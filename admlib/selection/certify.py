@@ -29,7 +29,7 @@ import numpy as np
 
 from ..configs import ConfigSet, parse_state
 from ..contact import (_config, _contact_params, _flush_angles, _q_single, _theta_range,
-                       certification_grid, is_feasible)
+                       is_feasible)
 from ..geometry import Task
 from ..invariance import face_segments
 from ..reduction import _cached_matrix, constraint_margins
