@@ -18,6 +18,7 @@ RunSpec(shape='rect', ar=0.2, mu=0.3, objective='velocity', two_point=True, seed
 """
 from __future__ import annotations
 
+import argparse
 import csv
 from contextlib import contextmanager
 import io
@@ -27,12 +28,11 @@ import sys
 import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
-from .records import RecordError, dumps, read_record, task_key, write_record
+from .records import RecordError, read_record, task_key, write_record
 
 __all__ = ["RunSpec", "thesis_specs", "grid_specs", "run_spec", "record_path", "run_sweep",
            "write_summary", "load_records", "parse_range", "add_commands", "DATA_DIR",
@@ -53,10 +53,12 @@ class RunSpec:
     two_point: bool = True
     seed: int = 1
     generations: int | None = None     # GA generations (None: the thesis's 300)
+    invariant: bool = False            # the invariant-bounds formulation (docs/theory.md §16)
 
     def task(self):
         from .geometry import make_task
-        return make_task(self.shape, self.ar, self.mu)
+        task = make_task(self.shape, self.ar, self.mu)
+        return task.with_invariant_bounds() if self.invariant else task
 
     def settings(self):
         from .selection import GASettings
@@ -66,22 +68,27 @@ class RunSpec:
 
     def options(self) -> dict:
         from .run import options_of
-        return options_of(self.two_point, self.seed, self.settings())
+        return options_of(self.two_point, self.seed, self.settings(),
+                          invariant_bounds=self.invariant)
 
     def key(self) -> str:
         return task_key(self.task().to_json(), self.objective, self.options())
 
     @property
     def variant(self) -> str:
+        if self.invariant:
+            return "invariant" if self.two_point else "invariant-no-two-point"
         return "default" if self.two_point else "no-two-point"
 
     def label(self) -> str:
         return (f"{self.shape} AR {self.ar:g} μ {self.mu:g} {self.objective}"
-                + ("" if self.two_point else " no-two-point"))
+                + ("" if self.two_point else " no-two-point")
+                + (" invariant" if self.invariant else ""))
 
 
 def record_path(spec: RunSpec, data_dir=DATA_DIR) -> Path:
-    sub = spec.objective + ("" if spec.two_point else "-no2p")
+    sub = (spec.objective + ("" if spec.two_point else "-no2p")
+           + ("-invariant" if spec.invariant else ""))
     name = f"{spec.shape}-ar{spec.ar:05.2f}-mu{spec.mu:.2f}-{spec.key()}.json"
     return Path(data_dir) / "runs" / spec.shape / sub / name
 
@@ -124,8 +131,31 @@ def parse_range(text: str) -> list[float]:
     return [float(x) for x in text.split(",") if x.strip()]
 
 
+VARIANTS = ("default", "no-two-point")
+
+
+def check_variants(text: str) -> list[str]:
+    """``--variant``: a comma list of default, no-two-point (a typo is an error, not the
+    default).
+
+    >>> check_variants("default,no-two-point")
+    ['default', 'no-two-point']
+    >>> check_variants("no2p")
+    Traceback (most recent call last):
+    ...
+    ValueError: variant must be one of default, no-two-point, got 'no2p'
+    """
+    out = [v.strip() for v in str(text).split(",") if v.strip()]
+    for v in out or [""]:
+        if v not in VARIANTS:
+            raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {v!r}")
+    return out
+
+
 def grid_specs(shapes, ars, mus, objectives, variants=("default",), seed=1,
-               generations=None) -> list[RunSpec]:
+               generations=None, invariant: bool = False) -> list[RunSpec]:
+    """The specs of a grid; ``invariant``: every run in the invariant-bounds formulation."""
+    check_variants(",".join(variants))
     out = []
     for shape in shapes:
         for ar in ars:
@@ -133,7 +163,8 @@ def grid_specs(shapes, ars, mus, objectives, variants=("default",), seed=1,
                 for var in variants:
                     for mu in (mus if obj == "velocity" else mus[:1]):
                         out.append(RunSpec(shape, float(ar), float(mu), obj,
-                                           var != "no-two-point", seed, generations))
+                                           var != "no-two-point", seed, generations,
+                                           bool(invariant)))
     return list(dict.fromkeys(out))
 
 
@@ -518,9 +549,8 @@ def cmd_sweep(a) -> int:
     for o in objectives:
         if o not in ("velocity", "friction"):
             raise ValueError(f"objective must be velocity or friction, got {o!r}")
-    variants = [v.strip() for v in a.variant.split(",")]
-    specs = grid_specs(shapes, parse_range(a.ar), parse_range(a.mu), objectives, variants,
-                       a.seed, a.generations)
+    specs = grid_specs(shapes, parse_range(a.ar), parse_range(a.mu), objectives, a.variant,
+                       a.seed, a.generations, invariant=a.invariant_bounds)
     return _sweep_cli(a, specs)
 
 
@@ -570,13 +600,23 @@ def cmd_runs(a) -> int:
     return _sweep_cli(a, thesis_specs(a.seed))
 
 
+def _variant_arg(text):
+    try:
+        return check_variants(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def add_commands(sub):
     s = sub.add_parser("sweep", help="run a sweep over shapes × AR × μ × objective")
     s.add_argument("--shape", default="rect,tri,stake")
     s.add_argument("--ar", default="0.2:20:0.2")
     s.add_argument("--mu", default="0.3,0.5,0.7")
     s.add_argument("--objective", default="velocity,friction")
-    s.add_argument("--variant", default="default", help="default and/or no-two-point")
+    s.add_argument("--variant", default=["default"], type=_variant_arg,
+                   help="default and/or no-two-point (comma list)")
+    s.add_argument("--invariant-bounds", action="store_true",
+                   help="the invariant-bounds formulation (docs/theory.md §16)")
     s.add_argument("--seed", type=int, default=1)
     s.add_argument("--generations", type=int, default=None, help=argparse_suppress())
     s.add_argument("--workers", type=int, default=None)
