@@ -15,7 +15,9 @@ Run: ``.venv/bin/python benchmarks/bench_simulate.py [--shape rect --ar 6 --mu 0
 
 Measured on the development machine (2 cores, shared with a running sweep): one task
 (rect AR 6 μ 0.3, velocity) 1,000 rollouts in 4.3 s (231 rollouts/s); the whole set
-from scratch (``make rollouts WORKERS=2``) 376.9 s = 6.3 min wall.
+from scratch (``make rollouts WORKERS=2``) 376.9 s = 6.3 min wall.  Re-measured with
+this script on the same machine at a load average of 5–6 on its 2 cores: one task
+6.3 s (158 rollouts/s, median of 3); the whole set 485.4 s = 8.1 min (148 rollouts/s).
 """
 import argparse
 import os

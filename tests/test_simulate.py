@@ -672,8 +672,9 @@ def test_record_fields_are_consistent():
     asm = res.outcome == 0
     assert np.all(np.isfinite(res.insertion_time[asm])) and np.all(np.isnan(res.insertion_time[~asm]))
     assert np.all(res.final_rms[asm] < 0.25)
-    assert np.all(res.path_length >= res.time * 0.0) and np.all(res.theta_max >= np.abs(q[:, 2]))
-    assert np.all(res.phi_max >= 0) and np.all(res.states[k][0] == "free" for k in range(12))
+    chord = np.linalg.norm(tip_world(task, res.q_final) - tip_world(task, q), axis=1)
+    assert np.all(res.path_length >= chord - 1e-9) and np.all(res.theta_max >= np.abs(q[:, 2]))
+    assert np.all(res.phi_max >= 0) and all(res.states[k][0] == "free" for k in range(12))
 
 
 def test_simulate_command(capsys, tmp_path):
