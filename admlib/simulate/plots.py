@@ -14,15 +14,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.patches import Polygon as _Poly
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt                      # noqa: E402
-import numpy as np                                   # noqa: E402
-from matplotlib.patches import Polygon as _Poly     # noqa: E402
-
-from ..geometry import peg_world, tip_world         # noqa: E402
-from .report import NAMES, PATH_AR, PATH_MU, MonteCarlo, failures, excursions, strip_starts  # noqa: E402
+from ..figures.base import plt                       # the backend is chosen there, once
+from ..geometry import peg_world, tip_world
+from .report import NAMES, PATH_AR, PATH_MU, MonteCarlo, failures, excursions, strip_starts
 
 __all__ = ["ROWS", "NOTEBOOK", "row", "Show", "save", "save_gif", "plot_success", "plot_times", "plot_force",
            "plot_paths", "animate", "plot_failures", "plot_excursions", "plot_excursion_path"]
