@@ -27,7 +27,7 @@ from .geometry import Task, TaskError, rot2
 from .motion import contact_wrenches
 
 __all__ = ["Contact", "parse_state", "single_config", "two_point_config", "ConfigSet",
-           "USES"]
+           "USES", "contact_geometry", "edge_length"]
 
 USES = ("velocity", "constraint", "certification")
 _RE = re.compile(r"^(V|E)(\d+)-(V|E)(\d+)$")

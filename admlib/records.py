@@ -36,7 +36,7 @@ from .motion import resolve_motion
 from .reduction import constraint_margins
 
 __all__ = ["SCHEMA", "RecordError", "check_record", "check_task", "validator", "read_record",
-           "read_task", "write_record", "recompute", "task_key", "dumps"]
+           "read_task", "write_record", "recompute", "task_key", "dumps", "write_text_atomic"]
 
 SCHEMA = "admlib.run/1"
 SCHEMA_FILES = ("run-record", "task")       # admlib/schema/<name>.schema.json

@@ -52,7 +52,7 @@ __all__ = ["MC_SHAPES", "MC_AR", "MC_MU", "MC_STARTS", "SCHEMA", "COLUMNS", "SUM
            "RolloutError", "RolloutSpec", "mc_specs", "rollout_path", "spec_starts",
            "resolve_admittance", "run_rollout", "check_doc", "dumps_doc", "write_doc",
            "read_doc", "summary_row", "run_rollouts", "write_summary", "load_rollouts",
-           "read_summary", "add_commands"]
+           "read_summary", "add_commands", "columns"]
 
 MC_SHAPES = ("rect", "tri", "stake")
 MC_AR = (2.0, 6.0, 12.0)

@@ -30,7 +30,7 @@ from .montecarlo import (_starts_digest, columns, load_rollouts, mc_specs, run_r
 __all__ = ["SMOKE_AR", "SMOKE_STARTS", "PATH_AR", "PATH_MU", "MonteCarlo", "load",
            "setting_markdown", "verdict_markdown", "success_markdown", "speed_markdown", "speed_table", "force_markdown",
            "failures", "failures_markdown", "excursions", "excursions_markdown",
-           "rcc_sensitivity", "rcc_markdown", "strip_starts"]
+           "rcc_sensitivity", "rcc_markdown", "strip_starts", "NAMES"]
 
 SMOKE_AR = (3.0, 6.0)        # AR of the smoke run cache (admlib.figures.SMOKE_AR)
 SMOKE_STARTS = 24
