@@ -25,7 +25,7 @@ __all__ = [
     "TaskError", "Bounds", "Task", "rect_task", "tri_task", "stake_task", "make_task",
     "custom_task", "rot2", "peg_world", "tip_world", "polygon_area", "polygon_centroid",
     "polar_moment", "triangulate", "penetration_depth", "overlap_area", "mouth", "SHAPES",
-    "DEFAULT_BOUNDS",, "bound_violation"]
+    "DEFAULT_BOUNDS", "bound_violation"]
 
 SHAPES = ("rect", "tri", "stake")
 THETA_BOUND = math.pi / 36          # 5 degrees (thesis §3.1)
