@@ -12,6 +12,9 @@ parameters.  One evaluation is
 the work one GA fitness evaluation does per friction corner.  The script also times the
 full four-corner :func:`admlib.reduction.constraint_margins` (the optimiser's constraint
 function), and prints the throughput in (candidate × configuration) evaluations per second.
+Last, the optimiser's own batch size: ``problem.evaluate`` of 20 candidates on the rect
+AR 5 μ 0.7 extremal sets, where NumPy's per-call overhead, not arithmetic, dominates;
+run it with ``ADMLIB_NUMBA=0`` for the NumPy path.
 
 Run: ``.venv/bin/python benchmarks/bench_core.py [--repeats N] [--profile]``.
 """
@@ -124,6 +127,29 @@ def main(argv=None):
           f"margin + Vm; {n / res['constraint_margins, 4 friction corners']:.3g}/s of the "
           f"four-corner constraint function")
     print(f"  target < 200 ms: {'met' if tot < 0.2 else 'NOT met'} ({tot * 1e3:.1f} ms)")
+
+    # the optimiser's batch: a GA population on one record's constraint and velocity sets
+    from admlib.contact import analyse
+    from admlib.geometry import make_task
+    from admlib.selection.problem import Problem, evaluate
+    from admlib import kernels
+    t5 = make_task("rect", 5, 0.7)
+    an = analyse(t5)
+    prob = Problem(t5, an.constraint, an.velocity, t5.mu)
+    P = np.random.default_rng(5).uniform(-1, 1, (20, 5))
+    evaluate(P, prob)
+    reps = []
+    for _ in range(max(3, args.repeats)):
+        t = time.perf_counter()
+        for _ in range(50):
+            evaluate(P, prob)
+        reps.append((time.perf_counter() - t) / 50)
+    med = float(np.median(reps))
+    print(f"optimiser batch: 20 candidates × rect AR 5 μ 0.7 ({len(an.constraint)} constraint, "
+          f"{len(an.velocity)} velocity configurations), compiled kernels "
+          f"{'on' if kernels.AVAILABLE else 'off (ADMLIB_NUMBA=0)'}")
+    print(f"  problem.evaluate                       median {med * 1e3:8.2f} ms   "
+          f"({20 * (len(an.constraint) + len(an.velocity)) / med:.3g} evaluations/s)")
 
     if args.profile:
         import cProfile
