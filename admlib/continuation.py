@@ -11,7 +11,9 @@
   no run is beaten (Jacobi sweeps: each pass reads only the previous pass's records, so
   the result does not depend on the executor's order).
 - :func:`scan_record`: a scan at ten times the certification's resolution in θ and δ,
-  with μ' in eight steps from 0 to μ, counting configurations that are not force-guided.
+  with μ' in eight steps from 0 to μ, counting configurations that are not force-guided;
+  :func:`scan_records` shares each task geometry's grid (its states, feasibility,
+  contact wrenches and margin matrices) among the records of that geometry.
 """
 from __future__ import annotations
 
@@ -24,9 +26,11 @@ from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
 from .reduction import constraint_margins
 
-__all__ = ["neighbour_specs", "neighbour_seeds", "beaten_by", "scan_record", "BEAT_RTOL"]
+__all__ = ["neighbour_specs", "neighbour_seeds", "beaten_by", "scan_grid", "scan_frictions",
+           "ScanGrid", "scan_record", "scan_records", "BEAT_RTOL", "MU_ATOL"]
 
 BEAT_RTOL = 1e-6           # a candidate must be better by this (relative) to count
+MU_ATOL = 1e-4             # μ_max is found by bisection to this: smaller gains are noise
 NEIGHBOUR_STEPS = (-0.4, -0.2, 0.2, 0.4)
 
 
@@ -94,29 +98,34 @@ def _vm_and_guidance(task, cs, vel, A, grid):
 def beaten_by(rec, seeds, *, rtol: float = BEAT_RTOL, confirm: bool = True):
     """The seeds that beat record ``rec`` on its own task, best first, as
     [(seed, value)]: for a velocity record a force-guided admittance with a worst Vm below
-    vm_worst·(1 − rtol); for a friction record one with μ_max above the record's by 1e-3.
-    Screened on the record's extremals and the 41 × 21 grid, then (``confirm``) on the
-    gapless certificate."""
+    vm_worst·(1 − rtol); for a friction record one whose μ_max on the record's constraint
+    set is above the record's μ_max·(1 + rtol) and above it by more than MU_ATOL (the
+    bisection's resolution).  Screened on the record's extremals (and, for velocity, the
+    41 × 21 grid), then (``confirm``) on the gapless certificate at the task's μ."""
     if rec["result"]["status"] == "failed" or not seeds:
         return []
     task, cs, vel = _extremal_set(rec)
     A = np.array([s["admittance"] for s in seeds], float)
+    two_point = rec["options"]["two_point"]
+    an = analyse(task, two_point=two_point)
+    states = an.states if two_point else [s for s in an.states if s.kind == "single"]
     if rec["objective"] == "friction":
-        from .selection import mu_max_of
+        from .selection import certify, mu_max_of
         cons = cs.subset(np.nonzero(~vel)[0])
-        own = rec["result"]["mu_max"]
+        own = rec["result"]["mu_max"] if rec["result"]["status"] == "optimal" else -np.inf
         out = []
         for s, a in zip(seeds, A):
             m = mu_max_of(a, task, cons)
-            if m > own + 1e-3:
+            if m > own * (1 + rtol) and m > own + MU_ATOL:
                 out.append((s, m))
+        if confirm and out:
+            out = [(s, m) for s, m in out
+                   if certify(task, np.array(s["admittance"], float), states).violations == 0]
         return sorted(out, key=lambda x: -x[1])
     own = rec["result"]["vm_worst"]
     if rec["result"]["status"] != "optimal":
         own = np.inf
-    an = analyse(task, two_point=rec["options"]["two_point"])
-    states = an.states if rec["options"]["two_point"] else [s for s in an.states if s.kind == "single"]
-    grid = an.certification() if rec["options"]["two_point"] else certification_grid(task, states)
+    grid = an.certification() if two_point else certification_grid(task, states)
     vm, ok = _vm_and_guidance(task, cs, vel, A, grid)
     better = ok & (vm < own * (1 - rtol))
     out = [(seeds[i], float(vm[i])) for i in np.nonzero(better)[0]]
@@ -127,28 +136,143 @@ def beaten_by(rec, seeds, *, rtol: float = BEAT_RTOL, confirm: bool = True):
     return sorted(out, key=lambda x: x[1])
 
 
+SCAN_CHUNK = 1 << 16          # configurations per evaluation block of the scan
+
+
+def scan_grid(task: Task, states, factor: int = 10) -> ConfigSet:
+    """The scan's configurations: 41·f δ rows per single state, each with 21·f θ over that
+    row's feasible θ range, and 81·f θ per two-point arc (f = ``factor`` times the
+    resolution of :func:`admlib.contact.certification_grid`, built the same way);
+    feasible points only, duplicates within a state dropped.  Depends on the task's
+    geometry only, so the records of one shape and AR (every μ, both objectives, both
+    variants) share it."""
+    from .configs import parse_state
+    from .contact import _config, _contact_params, _flush_angles, _q_single, _theta_range
+    from .contact import is_feasible
+    n_delta, n_theta, n_two = 41 * factor, 21 * factor, 81 * factor
+    flush = _flush_angles(task)
+    ids, qs = [], []
+    for st in states:
+        if st.kind == "single":
+            (c,) = parse_state(task, st.id)
+            p = _contact_params(task, [c])
+            d = np.linspace(st.delta[0][0], st.delta[0][1], n_delta)
+            has, lo, hi = _theta_range(task, p, np.zeros(n_delta, int), d, flush)
+            d, lo, hi = d[has], lo[has], hi[has]
+            t = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n_theta)
+            dd = np.broadcast_to(d[:, None], t.shape)
+            q = _q_single(p, np.zeros(t.shape, int), dd, t).reshape(-1, 3)
+        else:
+            th = np.concatenate([np.linspace(a, b, n_two) for a, b in st.arcs])
+            q = np.atleast_2d(_config(task, st, None, th))
+        ok = np.concatenate([is_feasible(task, q[k:k + SCAN_CHUNK])
+                             for k in range(0, len(q), SCAN_CHUNK)]) if len(q) else np.zeros(0, bool)
+        q = q[ok]
+        if len(q):
+            _, first = np.unique(np.round(q, 12), axis=0, return_index=True)
+            q = q[np.sort(first)]
+        ids += [st.id] * len(q)
+        qs.append(q)
+    q = np.concatenate(qs) if qs else np.zeros((0, 3))
+    return ConfigSet.from_ids(task, ids, q, "certification")
+
+
+def scan_frictions(mu: float, steps: int = 8, two: bool = False) -> np.ndarray:
+    """The friction settings of the scan, (n, 2): μ' in ``steps`` equal steps from 0 to μ
+    on a single contact, every pair of them (``steps`` × ``steps``) on two contacts.
+
+    >>> scan_frictions(0.7, 8).shape, scan_frictions(0.7, 8, two=True).shape
+    ((8, 2), (64, 2))
+    """
+    g = np.linspace(0.0, mu, steps)
+    if not two:
+        return np.stack([g, g], -1)
+    return np.array([(a, b) for a in g for b in g])
+
+
+class ScanGrid:
+    """A :func:`scan_grid` cut into evaluation blocks, one-contact and two-contact rows
+    apart, each block a ConfigSet that keeps its cached margin matrix across records."""
+
+    def __init__(self, task: Task, states, factor: int = 10):
+        self.states = tuple(s.id for s in states)
+        self.grid = scan_grid(task, states, factor)
+        self.blocks = []
+        ids = np.array(self.grid.states)[self.grid.state] if len(self.grid) else np.zeros(0, str)
+        for nc in (1, 2):
+            rows = np.nonzero(self.grid.nc == nc)[0]
+            for k in range(0, len(rows), SCAN_CHUNK // (1 if nc == 1 else 8)):
+                r = rows[k:k + SCAN_CHUNK // (1 if nc == 1 else 8)]
+                self.blocks.append((nc, r, self.grid.subset(r), ids[r]))
+
+    def scan(self, task: Task, A, state_ids, steps: int = 8, keep: int = 20) -> dict:
+        """Force guidance of admittance A (3, 3) on the rows of the states ``state_ids``
+        at every friction setting of :func:`scan_frictions`: {"configurations",
+        "not_guided", "worst", "bad"}, ``bad`` the ``keep`` worst as (state, q, μ', margin
+        or None for an invalid motion)."""
+        A = np.asarray(A, float)[None]
+        want = set(state_ids)
+        n_cfg, n_bad = 0, 0
+        bad = []
+        for nc, rows, cs, ids in self.blocks:
+            use = np.isin(ids, list(want))
+            if not use.any():
+                continue
+            sub = cs if use.all() else cs.subset(np.nonzero(use)[0])
+            fr = scan_frictions(task.mu, steps, two=nc == 2)
+            K = len(sub)
+            corners = [np.broadcast_to(f, (K, 2)) for f in fr]
+            ms, valid = constraint_margins(A, task, sub, task.mu, corners=corners)
+            m = ms[:, 0]                     # (n friction, K); an invalid motion is −inf
+            worst = m.min(0)
+            which = m.argmin(0)
+            b = np.nonzero(~(worst >= task.margin_min))[0]
+            n_cfg += K
+            n_bad += len(b)
+            for k in b:
+                bad.append((float(worst[k]), str(sub.states[sub.state[k]]), sub.q[k].tolist(),
+                            fr[which[k]].tolist()))
+        bad.sort(key=lambda x: x[0])
+        bad = [(sid, q, f, (w if np.isfinite(w) else None)) for w, sid, q, f in bad[:keep]]
+        return {"configurations": int(n_cfg), "not_guided": int(n_bad),
+                "worst": bad[0] if bad else None, "bad": bad}
+
+
+def _geometry_key(task_json: dict) -> str:
+    import json
+    return json.dumps({k: v for k, v in task_json.items() if k != "mu"}, sort_keys=True)
+
+
+def scan_records(recs, *, factor: int = 10, steps: int = 8, grids=None) -> list:
+    """:func:`scan_record` on several records, building each task geometry's grid once
+    (``grids``: a dict to keep them in across calls).  Returns one result per record."""
+    grids = {} if grids is None else grids
+    out = []
+    for rec in recs:
+        task = Task.from_json(rec["task"])
+        key = (_geometry_key(rec["task"]), factor)
+        g = grids.get(key)
+        if g is None:
+            g = grids[key] = ScanGrid(task, analyse(task, two_point=True).states, factor)
+        sids = rec.get("constraint_states")
+        if sids is None or not set(sids) <= set(g.states):
+            # a record whose states are not the geometry's: its own grid
+            an = analyse(task, two_point=rec["options"]["two_point"])
+            st = an.states if rec["options"]["two_point"] else [s for s in an.states
+                                                                if s.kind == "single"]
+            g1 = ScanGrid(task, st, factor)
+            out.append(g1.scan(task, rec["result"]["admittance"], g1.states, steps))
+            continue
+        out.append(g.scan(task, rec["result"]["admittance"], sids, steps))
+    return out
+
+
 def scan_record(rec, *, factor: int = 10, steps: int = 8) -> dict:
     """Force guidance of a record's admittance at ``factor`` times the certification's
-    resolution (41·f δ × 21·f θ per single state, 81·f θ per two-point arc), at μ' in
-    ``steps`` equal steps from 0 to μ on every contact and at the four friction corners.
-    Returns {"configurations", "not_guided", "worst": (state, q, margin) or None}."""
-    task = Task.from_json(rec["task"])
-    A = np.array(rec["result"]["admittance"], float)[None]
-    an = analyse(task, two_point=rec["options"]["two_point"])
-    states = an.states if rec["options"]["two_point"] else [s for s in an.states if s.kind == "single"]
-    grid = certification_grid(task, states, 41 * factor, 21 * factor, 81 * factor)
-    K = len(grid)
-    corners = [np.tile([a, b], (K, 1)) for a, b in
-               ((0, 0), (task.mu, task.mu), (0, task.mu), (task.mu, 0))]
-    corners += [np.full((K, 2), m) for m in np.linspace(0, task.mu, steps)[1:-1]]
-    worst = np.full(K, np.inf)
-    for c in corners:
-        cm, valid = constraint_margins(A, task, grid, task.mu, corners=[c])
-        worst = np.minimum(worst, np.where(valid[0], cm[0, 0], -np.inf))
-    bad = ~(worst >= task.margin_min)
-    out = {"configurations": int(K), "not_guided": int(bad.sum()), "worst": None}
-    if bad.any():
-        k = int(np.argmin(np.where(np.isfinite(worst), worst, -1e300)))
-        out["worst"] = (grid.ids[k], grid.q[k].tolist(),
-                        float(worst[k]) if np.isfinite(worst[k]) else None)
-    return out
+    resolution (41·f δ × 21·f θ per single state, 81·f θ per two-point arc, over the
+    record's constraint states), at μ' in ``steps`` equal steps from 0 to μ on a single
+    contact and at each of the ``steps`` × ``steps`` pairs of them on two contacts (the
+    four friction corners among them).  Returns {"configurations", "not_guided",
+    "worst", "bad"}: ``worst`` the worst non-guided configuration as (state, q, μ',
+    margin, None for an invalid motion), ``bad`` up to 20 of them, worst first."""
+    return scan_records([rec], factor=factor, steps=steps)[0]

@@ -377,36 +377,59 @@ def _map(executor, fn, args, bar_desc=None, show=False):
 
 
 def check_neighbours(specs, data_dir=DATA_DIR, *, executor=None, workers=None,
-                     rtol: float = 0.005, progress=None):
+                     rtol: float = 0.005, progress=None, cache=None):
     """Runs beaten by more than ``rtol`` by a neighbour's or the other objective's
-    admittance evaluated on their own task: [(spec, beating seeds)]."""
+    admittance evaluated on their own task: [(spec, beating seeds)].  ``cache``: a dict
+    that keeps each check's answer keyed by the record and the seeds it was checked
+    against, so a later call re-checks only the runs whose record or neighbours changed
+    (the refine pass's second and later passes)."""
+    import hashlib
+    import json
     from .continuation import neighbour_seeds
     index = _index(specs)
-    jobs = []
+    jobs, keys, found = [], [], {}
     for s in specs:
         rec = _load(s, data_dir)
         if rec is None or rec["result"]["status"] == "failed":
             continue
         seeds = neighbour_seeds(s, index, lambda x: _load(x, data_dir))
-        if seeds:
-            jobs.append((s, rec, seeds, rtol))
-    with _pool(executor, workers) as ex:
+        if not seeds:
+            continue
+        key = None
+        if cache is not None:
+            h = hashlib.sha256(json.dumps({k: v for k, v in rec.items() if k != "provenance"},
+                                          sort_keys=True).encode())
+            h.update(json.dumps(seeds, sort_keys=True).encode())
+            key = (s, rtol, h.hexdigest())
+            if key in cache:
+                found[s] = cache[key]
+                continue
+        jobs.append((s, rec, seeds, rtol))
+        keys.append(key)
+    with _pool(executor, workers, needed=bool(jobs)) as ex:
         res = _map(ex, _check_job, jobs, "check", sys.stderr.isatty() if progress is None else progress)
-    return [(j[0], r) for j, r in zip(jobs, res) if r]
+    for j, k, r in zip(jobs, keys, res):
+        found[j[0]] = r
+        if cache is not None:
+            cache[k] = r
+    return [(s, found[s]) for s in specs if found.get(s)]
 
 
 def refine_pass(specs, data_dir=DATA_DIR, *, executor=None, workers=None, max_passes=4,
-                log=None, progress=None) -> dict:
+                log=None, progress=None, summary=True) -> dict:
     """Re-optimise every run that a neighbour's or the other objective's admittance beats
     on its own task, seeded with those admittances and its own, until no run is beaten
-    (at most ``max_passes``).  A new record replaces the old only when it is better.
+    (at most ``max_passes``).  A new record replaces the old only when it is better.  The
+    checks are cached across passes (:func:`check_neighbours`); ``summary``: rewrite
+    ``summary.csv`` at the end.
     Returns {"passes", "checked", "beaten", "improved", "gains": [relative gains]}."""
     log = log or (lambda msg: print(msg, file=sys.stderr))
     specs = list(dict.fromkeys(specs))
     report = {"passes": 0, "checked": 0, "beaten": 0, "improved": 0, "gains": []}
+    cache = {}
     for n in range(max_passes):
         beaten = check_neighbours(specs, data_dir, executor=executor, workers=workers,
-                                  rtol=1e-6, progress=progress)
+                                  rtol=1e-6, progress=progress, cache=cache)
         report["passes"] = n + 1
         report["beaten"] += len(beaten)
         log(f"refine pass {n + 1}: {len(beaten)} runs beaten by a neighbour")
@@ -435,26 +458,32 @@ def refine_pass(specs, data_dir=DATA_DIR, *, executor=None, workers=None, max_pa
         report["improved"] += improved
         if not improved:
             break
-    write_summary(specs, data_dir)
+    if summary:
+        write_summary(specs, data_dir)
     return report
 
 
 def scan_records(specs, data_dir=DATA_DIR, *, executor=None, workers=None, stride=1,
                  factor=10, progress=None):
-    """:func:`admlib.continuation.scan_record` on every ``stride``-th optimal record."""
-    jobs = []
+    """:func:`admlib.continuation.scan_record` on every ``stride``-th optimal record, as
+    [(record, result)], grouped by task geometry.  The records of one task geometry (shape
+    and AR: every μ, both objectives, both variants) go to one job, which builds that
+    geometry's scan grid once."""
+    from .continuation import _geometry_key
+    groups = {}
     for s in specs[::stride]:
         rec = _load(s, data_dir)
         if rec is not None and rec["result"]["status"] == "optimal":
-            jobs.append((rec, factor))
+            groups.setdefault(_geometry_key(rec["task"]), []).append(rec)
+    jobs = [(recs, factor) for recs in groups.values()]
     with _pool(executor, workers) as ex:
         res = _map(ex, _scan_job, jobs, "scan", sys.stderr.isatty() if progress is None else progress)
-    return [(j[0], r) for j, r in zip(jobs, res)]
+    return [(rec, r) for (recs, _), rs in zip(jobs, res) for rec, r in zip(recs, rs)]
 
 
-def _scan_job(rec, factor):
-    from .continuation import scan_record
-    return scan_record(rec, factor=factor)
+def _scan_job(recs, factor):
+    from .continuation import scan_records as scan
+    return scan(recs, factor=factor)
 
 
 SUMMARY_FIELDS = ["shape", "aspect_ratio", "mu", "objective", "variant", "seed", "status",

@@ -10,6 +10,11 @@ constraint extremal force-guided for all μ' ∈ [0, μ], and that A's motion.
    then a local ascent of the worst margin);
 3. a local maximisation of μ_max from the best admittance: try μ + Δ with a local ascent
    of the worst margin from the current A; double Δ on success, halve it on failure.
+
+After the exchange rounds of the certification, a known admittance that is certified on
+the task and has a higher μ_max on the final constraint set than the result replaces it
+(``chosen_by`` "seed", ``mu_max_method.source`` "seed"): the run is never left below its
+own seeds.
 """
 from __future__ import annotations
 
@@ -168,10 +173,35 @@ def select_friction(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
     problem = Problem(task, cs, velocity, task.mu)
     ev = evaluate(p[None], problem)
     feasible = mu_max >= task.mu and bool(ev.feasible[0]) and rounds[-1]["violations"] == 0
+    chosen = "max_mu"
+    # a known admittance (a velocity run's, a neighbour's) that is certified on this task
+    # and has a higher μ_max on the final constraint set than the search ended with is
+    # kept: the search started from it, and the exchange rounds must not leave the run
+    # below its own seeds
+    if extra_seeds is not None and len(extra_seeds):
+        P = np.clip(np.array([params_from_admittance(a) for a in extra_seeds]), BOUND_LO, BOUND_HI)
+        t = time.perf_counter()
+        mus = np.array([mu_max_of(admittance_from_params(q), task, cs) for q in P])
+        timings["known"] = timings.get("known", 0.0) + time.perf_counter() - t
+        mu_now = mu_max if feasible else -np.inf
+        for i in np.argsort(-mus, kind="stable"):
+            if not (mus[i] >= task.mu and mus[i] > mu_now + 1e-9):
+                break
+            t = time.perf_counter()
+            c = certify(task, admittance_from_params(P[i]), states)
+            timings["certification"] = timings.get("certification", 0.0) + time.perf_counter() - t
+            ev_i = evaluate(P[i][None], problem)
+            if c.violations == 0 and bool(ev_i.feasible[0]):
+                p, mu_max, cert, ev, feasible, chosen = P[i], float(mus[i]), c, ev_i, True, "seed"
+                rounds.append({"round": len(rounds), "violations": 0,
+                               "min_margin": c.min_margin,
+                               "configurations": c.stats["configurations"]})
+                method = {**method, "source": "seed", "seed_mu_max": float(mus[i])}
+                break
     sel = Selection("optimal" if feasible else "infeasible", p, admittance_from_params(p),
                     float(ev.worst[0]), float(ev.worst[0]), float(ev.min_margin[0]), cs,
                     rounds, timings, evals + problem.evaluations, mu_max=mu_max,
-                    stop="mu_max", chosen_by="max_mu", mu_max_method=method)
+                    stop="mu_max", chosen_by=chosen, mu_max_method=method)
     sel.certification_method = cert.stats
     sel.certified_points = cert.points
     return sel
