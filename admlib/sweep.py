@@ -14,7 +14,7 @@ seeds its own randomness inside the worker (:func:`admlib.selection.genetic_sear
 >>> len(specs)
 1800
 >>> specs[0]
-RunSpec(shape='rect', ar=0.2, mu=0.3, objective='velocity', two_point=True, seed=1, generations=None)
+RunSpec(shape='rect', ar=0.2, mu=0.3, objective='velocity', two_point=True, seed=1, generations=None, invariant=False)
 """
 from __future__ import annotations
 
