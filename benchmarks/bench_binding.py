@@ -8,7 +8,11 @@ certification added); the DE optimum is then checked on the same set.  Prints th
 selection's certified worst Vm, DE's, their ratio, and both times.  Issue 9's target:
 the selection never more than 0.5 % above DE.
 
-Run: ``.venv/bin/python benchmarks/bench_binding.py [--cases rect:6:0.7,...]``.
+With ``--from-data`` the selection side is the committed record of each task in
+``data/`` (the sweep's output, continuation and refine pass included) instead of a fresh
+run; tests/test_select.py checks the same eight tasks that way.
+
+Run: ``.venv/bin/python benchmarks/bench_binding.py [--cases rect:6:0.7,...] [--from-data]``.
 """
 from __future__ import annotations
 
@@ -25,6 +29,7 @@ from admlib.selection import Problem, evaluate
 from admlib.selection.problem import BOUND_HI, BOUND_LO
 
 CASES = "rect:6:0.7,rect:3:0.7,rect:3.4:0.7,rect:5:0.7,rect:2.4:0.5,rect:2:0.7"
+DATA_CASES = "rect:2:0.7,rect:2.4:0.5,rect:3.4:0.7,rect:5:0.7,rect:6:0.7,rect:7:0.7,tri:0.8:0.7,stake:1:0.7"
 
 
 def de_on_record(rec, seed=0):
@@ -48,16 +53,25 @@ def de_on_record(rec, seed=0):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", default=CASES)
+    ap.add_argument("--cases", default=None)
+    ap.add_argument("--from-data", action="store_true",
+                    help="compare the committed records of data/ instead of fresh runs")
     a = ap.parse_args(argv)
+    cases = a.cases or (DATA_CASES if a.from_data else CASES)
     print(f"{'task':<18} {'selection':>10} {'status':>10} {'DE':>10} {'DE feas.':>8} "
           f"{'ratio':>8} {'t_sel s':>8} {'t_DE s':>8}")
     worst_ratio = 0.0
-    for case in a.cases.split(","):
+    for case in cases.split(","):
         shape, ar, mu = case.split(":")
         t = time.perf_counter()
-        rec = optimize(make_task(shape, float(ar), float(mu)), "velocity", seed=1)
-        ts = time.perf_counter() - t
+        if a.from_data:
+            from admlib.records import read_record
+            from admlib.sweep import RunSpec, record_path
+            rec = read_record(record_path(RunSpec(shape, float(ar), float(mu))))
+            ts = rec["provenance"]["elapsed_s"]
+        else:
+            rec = optimize(make_task(shape, float(ar), float(mu)), "velocity", seed=1)
+            ts = time.perf_counter() - t
         t = time.perf_counter()
         vde, ok = de_on_record(rec)
         td = time.perf_counter() - t

@@ -317,34 +317,100 @@ def test_friction_mu_max_beats_every_known_admittance():
     assert not (np.all(valid) and np.all(m >= task.margin_min))
 
 
+def test_friction_keeps_a_certified_seed_the_search_cannot_beat():
+    """rect AR 2 μ 0.3 with the two-point constraint extremals removed and no exchange
+    round: the μ_max search ends on an admittance its certificate rejects.  Given the
+    velocity selection's admittance (certified on the task), the friction selection keeps
+    it (chosen_by "seed") rather than end below its own seed."""
+    from admlib.selection import certify, select_friction
+    task = rect_task(2.0, 0.3)
+    an = analyse(task)
+    cons = an.constraint.subset(np.nonzero(an.constraint.nc == 1)[0])
+    alone = select_friction(task, cons, an.velocity, an.states, seed=1, refine_rounds=0)
+    assert alone.status == "infeasible" and alone.rounds[-1]["violations"] > 0
+    Av = np.array(optimize(task, "velocity", seed=1)["result"]["admittance"])
+    assert certify(task, Av, an.states).violations == 0
+    sel = select_friction(task, cons, an.velocity, an.states, seed=1, refine_rounds=0,
+                          extra_seeds=Av[None])
+    assert sel.status == "optimal" and sel.chosen_by == "seed"
+    assert sel.mu_max_method["source"] == "seed"
+    assert np.allclose(sel.admittance, Av, atol=1e-9)
+    assert sel.mu_max == mu_max_of(sel.admittance, task, sel.constraint) >= task.mu
+    assert sel.rounds[-1]["violations"] == 0
+
+
 # ---------------------------------------------------------------------------
 # Against a generic global optimiser where the constraints bind
 # ---------------------------------------------------------------------------
-@pytest.mark.parametrize("shape,ar,mu", [("rect", 2.0, 0.7)])
-def test_selection_is_not_beaten_by_differential_evolution(shape, ar, mu):
-    """SciPy's differential evolution (population 40 per parameter, penalty 100 × summed
-    violation) on the selection's own final constraint set: the certified worst Vm is
-    never more than 0.5 % above DE's feasible optimum (benchmarks/bench_binding.py runs
-    six such tasks)."""
-    from scipy.optimize import differential_evolution
-    from admlib.selection.problem import BOUND_HI, BOUND_LO
-    rec = optimize(make_task(shape, ar, mu), "velocity", seed=1)
-    assert rec["result"]["status"] == "optimal"
-    assert rec["result"]["vm_worst"] > rec["result"]["vm_lower_bound"] * 1.001   # binding
-    task = make_task(shape, ar, mu)
+def _record_problem(rec):
+    """The record's own extremal set (its velocity extremals, its constraint extremals and
+    the configurations its certification added) as a Problem at the task's μ."""
+    task = Task.from_json(rec["task"])
     ext = rec["extremals"]
     cs = ConfigSet.from_ids(task, [e["state"] for e in ext], [e["q"] for e in ext],
                             [e["use"] for e in ext])
     vel = np.array([e["use"] == "velocity" for e in ext])
-    pr = Problem(task, cs.subset(np.nonzero(~vel)[0]), cs.subset(np.nonzero(vel)[0]), mu)
+    return Problem(task, cs.subset(np.nonzero(~vel)[0]), cs.subset(np.nonzero(vel)[0]),
+                   task.mu)
+
+
+def _differential_evolution(pr, seed=0):
+    """SciPy's differential evolution (population 40 per parameter, best1bin, at most 600
+    generations) on worst Vm + 100 × summed margin violation over the A-parameter box:
+    the worst Vm and feasibility of its optimum on the same set."""
+    from scipy.optimize import differential_evolution
+    from admlib.selection.problem import BOUND_HI, BOUND_LO
 
     def f(x):
         ev = evaluate(np.atleast_2d(x.T), pr)
         return ev.worst + 100.0 * ev.violation
 
-    res = differential_evolution(f, list(zip(BOUND_LO, BOUND_HI)), popsize=40, seed=0,
+    res = differential_evolution(f, list(zip(BOUND_LO, BOUND_HI)), popsize=40, seed=seed,
                                  vectorized=True, updating="deferred", maxiter=600,
                                  tol=1e-10, polish=False)
     ev = evaluate(res.x[None], pr)
-    assert ev.feasible[0]                      # DE finds the feasible set on this task
-    assert rec["result"]["vm_worst"] <= 1.005 * float(ev.worst[0])
+    return float(ev.worst[0]), bool(ev.feasible[0])
+
+
+@pytest.mark.parametrize("shape,ar,mu", [("rect", 2.0, 0.7)])
+def test_selection_is_not_beaten_by_differential_evolution(shape, ar, mu):
+    """The selection run here, against DE on the selection's own final constraint set:
+    the certified worst Vm is never more than 0.5 % above DE's feasible optimum."""
+    rec = optimize(make_task(shape, ar, mu), "velocity", seed=1)
+    assert rec["result"]["status"] == "optimal"
+    assert rec["result"]["vm_worst"] > rec["result"]["vm_lower_bound"] * 1.001   # binding
+    w_de, ok = _differential_evolution(_record_problem(rec))
+    assert ok                                  # DE finds the feasible set on this task
+    assert rec["result"]["vm_worst"] <= 1.005 * w_de
+
+
+# Binding tasks (certified worst Vm more than 0.5 % above the lower bound) of the three
+# shapes: rect where two-point contacts appear and beyond, at μ 0.5 and 0.7; tri and
+# stake at the small ARs where the constraints bind.
+BINDING = [("rect", 2.0, 0.7), ("rect", 2.4, 0.5), ("rect", 3.4, 0.7), ("rect", 5.0, 0.7),
+           ("rect", 6.0, 0.7), ("rect", 7.0, 0.7), ("tri", 0.8, 0.7), ("stake", 1.0, 0.7)]
+
+
+@pytest.mark.parametrize("shape,ar,mu", BINDING)
+def test_committed_selection_is_not_beaten_by_differential_evolution(shape, ar, mu):
+    """The data set's record of the task (the selection's output, at the path the current
+    code's RunSpec names), against DE (fixed seed) on the record's own constraint set: the
+    record is certified, binding, its worst Vm is what its admittance gives on that set,
+    DE finds the feasible set, and the record is never more than 0.5 % above DE."""
+    from admlib.records import read_record
+    from admlib.screws import params_from_admittance
+    from admlib.sweep import RunSpec, record_path
+    rec = read_record(record_path(RunSpec(shape, ar, mu)))
+    r = rec["result"]
+    assert r["status"] == "optimal" and rec["certification"]["violations"] == 0
+    assert r["vm_worst"] > r["vm_lower_bound"] * 1.005                      # binding
+    pr = _record_problem(rec)
+    P = np.array(r["params"], float)
+    assert np.allclose(admittance_from_params(P), r["admittance"], rtol=0, atol=1e-9)
+    assert np.allclose(params_from_admittance(np.array(r["admittance"])), P, atol=1e-7)
+    ev = evaluate(P[None], pr)
+    assert ev.feasible[0]
+    assert float(ev.worst[0]) == pytest.approx(r["vm_worst"], rel=1e-9)
+    w_de, ok = _differential_evolution(pr)
+    assert ok, (shape, ar, mu, w_de)
+    assert r["vm_worst"] <= 1.005 * w_de, (r["vm_worst"], w_de)
