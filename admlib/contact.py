@@ -584,6 +584,24 @@ def velocity_extremals(task: Task, states) -> ConfigSet:
     return _build(task, [ids[k] for k in keep], [qs[k] for k in keep], "velocity")
 
 
+def grid_points(task: Task, s: ContactState, n_delta: int, n_theta: int, n_two: int,
+                flush=None) -> np.ndarray:
+    """The grid of one state, feasible or not, (N, 3): n_delta δ rows of a single state,
+    each with n_theta θ over that row's feasible θ range; n_two θ per two-point arc."""
+    flush = _flush_angles(task) if flush is None else flush
+    if s.kind == "single":
+        (c,) = parse_state(task, s.id)
+        p = _contact_params(task, [c])
+        d = np.linspace(s.delta[0][0], s.delta[0][1], n_delta)
+        has, lo, hi = _theta_range(task, p, np.zeros(n_delta, int), d, flush)
+        d, lo, hi = d[has], lo[has], hi[has]
+        t = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n_theta)
+        dd = np.broadcast_to(d[:, None], t.shape)
+        return _q_single(p, np.zeros(t.shape, int), dd, t).reshape(-1, 3)
+    th = np.concatenate([np.linspace(a, b, n_two) for a, b in s.arcs])
+    return np.atleast_2d(_config(task, s, None, th))
+
+
 def certification_grid(task: Task, states, n_delta: int = 41, n_theta: int = 21,
                        n_two: int = 81) -> ConfigSet:
     """Dense feasible configurations (docs/theory.md §8, certification): n_delta δ rows per
@@ -594,18 +612,7 @@ def certification_grid(task: Task, states, n_delta: int = 41, n_theta: int = 21,
     ids, qs = [], []
     flush = _flush_angles(task)
     for s in states:
-        if s.kind == "single":
-            (c,) = parse_state(task, s.id)
-            p = _contact_params(task, [c])
-            d = np.linspace(s.delta[0][0], s.delta[0][1], n_delta)
-            has, lo, hi = _theta_range(task, p, np.zeros(n_delta, int), d, flush)
-            d, lo, hi = d[has], lo[has], hi[has]
-            t = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n_theta)
-            dd = np.broadcast_to(d[:, None], t.shape)
-            q = _q_single(p, np.zeros(t.shape, int), dd, t).reshape(-1, 3)
-        else:
-            th = np.concatenate([np.linspace(a, b, n_two) for a, b in s.arcs])
-            q = _config(task, s, None, th)
+        q = grid_points(task, s, n_delta, n_theta, n_two, flush)
         q = q[is_feasible(task, q)]
         ids += [s.id] * len(q)
         qs += list(q)

@@ -146,25 +146,12 @@ def scan_grid(task: Task, states, factor: int = 10) -> ConfigSet:
     feasible points only, duplicates within a state dropped.  Depends on the task's
     geometry only, so the records of one shape and AR (every μ, both objectives, both
     variants) share it."""
-    from .configs import parse_state
-    from .contact import _config, _contact_params, _flush_angles, _q_single, _theta_range
-    from .contact import is_feasible
+    from .contact import _flush_angles, grid_points, is_feasible
     n_delta, n_theta, n_two = 41 * factor, 21 * factor, 81 * factor
     flush = _flush_angles(task)
     ids, qs = [], []
     for st in states:
-        if st.kind == "single":
-            (c,) = parse_state(task, st.id)
-            p = _contact_params(task, [c])
-            d = np.linspace(st.delta[0][0], st.delta[0][1], n_delta)
-            has, lo, hi = _theta_range(task, p, np.zeros(n_delta, int), d, flush)
-            d, lo, hi = d[has], lo[has], hi[has]
-            t = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n_theta)
-            dd = np.broadcast_to(d[:, None], t.shape)
-            q = _q_single(p, np.zeros(t.shape, int), dd, t).reshape(-1, 3)
-        else:
-            th = np.concatenate([np.linspace(a, b, n_two) for a, b in st.arcs])
-            q = np.atleast_2d(_config(task, st, None, th))
+        q = grid_points(task, st, n_delta, n_theta, n_two, flush)
         ok = np.concatenate([is_feasible(task, q[k:k + SCAN_CHUNK])
                              for k in range(0, len(q), SCAN_CHUNK)]) if len(q) else np.zeros(0, bool)
         q = q[ok]
