@@ -223,37 +223,27 @@ def _double_kernel(An, At, wn, wt, n0, d0, mu, nc, t0, t, valid, mode, phi):
                 phi[c, f, k, 1] = p2
 
 
+def _run(kernel, C, K, mu, *args):
+    """Allocate the outputs (t, valid, mode, phi) for C × n × K and run ``kernel`` on
+    contiguous copies of ``args``."""
+    n = mu.shape[0]
+    out = (np.empty((C, n, K, 3)), np.empty((C, n, K), np.bool_),
+           np.empty((C, n, K), np.int64), np.empty((C, n, K, 2)))
+    kernel(*(np.ascontiguousarray(x) for x in args), *out)
+    return out
+
+
 def single(An, At, wn, wt, n0, d0, mu, t0):
     """One-contact motions: ``An``, ``At`` (C, K, 3) = A·w_n, A·w_t; ``mu`` (n, K).
     Returns (t (C, n, K, 3), valid, mode, phi (C, n, K, 2))."""
-    C, K = An.shape[0], An.shape[1]
-    n = mu.shape[0]
-    t = np.empty((C, n, K, 3))
-    valid = np.empty((C, n, K), np.bool_)
-    mode = np.empty((C, n, K), np.int64)
-    phi = np.empty((C, n, K, 2))
-    _single_kernel(np.ascontiguousarray(An), np.ascontiguousarray(At),
-                   np.ascontiguousarray(wn), np.ascontiguousarray(wt),
-                   np.ascontiguousarray(n0), np.ascontiguousarray(d0),
-                   np.ascontiguousarray(mu), np.ascontiguousarray(t0, dtype=float),
-                   t, valid, mode, phi)
-    return t, valid, mode, phi
+    return _run(_single_kernel, An.shape[0], An.shape[1], mu, An, At, wn, wt, n0, d0, mu,
+                np.asarray(t0, float))
 
 
 def double(An, At, wn, wt, n0, d0, mu, nc, t0):
     """One- or two-contact motions: ``An``, ``At`` (2, C, K, 3); ``mu`` (n, K, 2)."""
-    C, K = An.shape[1], An.shape[2]
-    n = mu.shape[0]
-    t = np.empty((C, n, K, 3))
-    valid = np.empty((C, n, K), np.bool_)
-    mode = np.empty((C, n, K), np.int64)
-    phi = np.empty((C, n, K, 2))
-    _double_kernel(np.ascontiguousarray(An), np.ascontiguousarray(At),
-                   np.ascontiguousarray(wn), np.ascontiguousarray(wt),
-                   np.ascontiguousarray(n0), np.ascontiguousarray(d0),
-                   np.ascontiguousarray(mu), np.ascontiguousarray(nc, dtype=np.int64),
-                   np.ascontiguousarray(t0, dtype=float), t, valid, mode, phi)
-    return t, valid, mode, phi
+    return _run(_double_kernel, An.shape[1], An.shape[2], mu, An, At, wn, wt, n0, d0, mu,
+                np.asarray(nc, np.int64), np.asarray(t0, float))
 
 
 @njit(cache=True, error_model="numpy")

@@ -148,6 +148,23 @@ def _single(A, wn, wt, t0, mu) -> Motion:
     return Motion(t=t, valid=valid, mode=mode, phi=np.stack([phi, np.zeros_like(phi)], -1))
 
 
+def _pick(cands, shape):
+    """The first consistent candidate (mask, mode, four values) per entry: (count of
+    consistent candidates, valid = exactly one, mode, the four values), the first
+    candidate's values where none is consistent."""
+    masks = np.stack([np.broadcast_to(c[0], shape) for c in cands])
+    count = masks.sum(0)
+    pick = np.where(count > 0, np.argmax(masks, 0), 0)
+    valid = count == 1
+
+    def gather(k):
+        vals = np.stack([np.broadcast_to(c[k], shape) for c in cands])
+        return np.take_along_axis(vals, pick[None], 0)[0]
+
+    mode = np.where(valid, np.array([c[1] for c in cands])[pick], MODE_FAIL)
+    return count, valid, mode, tuple(gather(k) for k in (2, 3, 4, 5))
+
+
 def _double(A, wn, wt, nc, t0, mu) -> Motion:
     """One or two contacts, the two-contact rows by the four LCP modes.  ``mu`` (n, K, 2);
     results (C, n, K, ...).  Every candidate motion is t0 + φ1·A·w1 + φ2·A·w2 with
@@ -222,17 +239,7 @@ def _double(A, wn, wt, nc, t0, mu) -> Motion:
                       & (~fric[1] | (sl2 > 0)) & c1 & c2)
                 cands.append((ok, MODE_BOTH, p1, p2, a, b))
 
-    masks = np.stack([np.broadcast_to(c[0], shape) for c in cands])
-    count = masks.sum(0)
-    pick = np.where(count > 0, np.argmax(masks, 0), 0)
-    valid = count == 1
-
-    def gather(k):
-        vals = np.stack([np.broadcast_to(c[k], shape) for c in cands])
-        return np.take_along_axis(vals, pick[None], 0)[0]
-
-    phi1, phi2, s1, s2 = gather(2), gather(3), gather(4), gather(5)
-    mode = np.where(valid, np.array([c[1] for c in cands])[pick], MODE_FAIL)
+    _, valid, mode, (phi1, phi2, s1, s2) = _pick(cands, shape)
     w1 = An[0] + (mus[0] * s1)[..., None] * At[0]
     w2 = An[1] + (mus[1] * s2)[..., None] * At[1]
     t = t0 + phi1[..., None] * w1 + phi2[..., None] * w2
@@ -442,17 +449,7 @@ def resolve_coulomb(A, wn, wt, nc, t0, mu) -> CoulombMotion:
             cands.append((ok, MODE_BOTH) + f)
     cands.append(_jam(A, wn, wt, two & fric[0] & fric[1], t0, mus))
 
-    masks = np.stack([np.broadcast_to(c[0], shape) for c in cands])
-    count = masks.sum(0)
-    pick = np.where(count > 0, np.argmax(masks, 0), 0)
-    valid = count == 1
-
-    def gather(k):
-        vals = np.stack([np.broadcast_to(c[k], shape) for c in cands])
-        return np.take_along_axis(vals, pick[None], 0)[0]
-
-    p1, s1, p2, s2 = gather(2), gather(3), gather(4), gather(5)
-    mode = np.where(valid, np.array([c[1] for c in cands])[pick], MODE_FAIL)
+    count, valid, mode, (p1, s1, p2, s2) = _pick(cands, shape)
     t = t0 + (p1[..., None] * An[0] + s1[..., None] * At[0]
               + p2[..., None] * An[1] + s2[..., None] * At[1])
     t = np.where((mode == MODE_JAM)[..., None], 0.0, t)

@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.patches import Polygon as _Poly
 
 from ..figures.base import plt                       # the backend is chosen there, once
+from ..figures.manifest import save as _save
 from ..geometry import peg_world, tip_world
 from .report import NAMES, PATH_AR, PATH_MU, MonteCarlo, failures, excursions, strip_starts
 
@@ -41,9 +42,6 @@ ROWS = [("8.1", "fig-8-1-success-mu03", NOTEBOOK, _RO, "assembled share vs AR, e
         ("8.13", "fig-8-13-excursions", NOTEBOOK, _RO, "how often and how far paths leave the certified bounds"),
         ("8.14", "fig-8-14-excursion-path", NOTEBOOK, _RO, "a path that leaves the bounds: θ(t) and x_T(t)")]
 STEMS = {r[1] for r in ROWS}
-DPI = 150
-PNG_META = {"Software": None}
-PDF_META = {"Creator": None, "Producer": None, "CreationDate": None}
 COLOR = {"velocity": "tab:blue", "friction": "tab:orange", "rcc": "tab:green", "identity": "tab:gray"}
 FIXED_STYLE = dict(facecolor="0.85", edgecolor="0.2", lw=0.8)
 SHAPE_NAME = {"rect": "rectangular", "tri": "triangular", "stake": "stake"}
@@ -84,16 +82,10 @@ class Show:
 
 
 def save(fig, stem: str, figures_dir) -> list[Path]:
-    """``<stem>.png`` and ``.pdf``, byte-reproducibly; closes the figure."""
+    """``<stem>.png`` and ``.pdf``, byte-reproducibly (:func:`admlib.figures.save`, checked
+    against this chapter's rows); closes the figure."""
     _check(stem)
-    d = Path(figures_dir)
-    d.mkdir(parents=True, exist_ok=True)
-    out = [d / f"{stem}.png", d / f"{stem}.pdf"]
-    with plt.rc_context({"svg.hashsalt": "admlib", "pdf.compression": 6}):
-        fig.savefig(out[0], dpi=DPI, metadata=PNG_META)
-        fig.savefig(out[1], dpi=DPI, metadata=PDF_META)
-    plt.close(fig)
-    return out
+    return _save(fig, stem, figures_dir, check=False)
 
 
 def save_gif(anim, key: str, figures_dir, fps: int = 10, dpi: int = 60) -> Path:
