@@ -1,0 +1,345 @@
+"""The Coulomb-uniqueness margins and the force bound of docs/theory.md §17, judged by
+what this repository did not write: SciPy's LP (HiGHS) enumerating rest and pivot
+solutions, SciPy's NNLS for distances from a cone, and the simulator's own peak φ."""
+from __future__ import annotations
+
+import dataclasses
+import glob
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog, nnls
+
+from admlib.configs import ConfigSet
+from admlib.contact import analyse, certification_grid
+from admlib.force import (contact_forces, force_margin, force_newtons, held_force_margin,
+                          physical_admittance)
+from admlib.geometry import Bounds, Task
+from admlib.motion import (MODE_JAM, MODE_ONE, MODE_STICK_ONE, MODE_STICK_TWO, contact_wrenches,
+                           resolve_coulomb)
+from admlib.records import read_record
+from admlib.uniqueness import (cone_distance, cone_generators, nominal_twists, pivot_margin,
+                               rest_margin, uniqueness_margins)
+
+TOL = 1e-6          # margins this close to 0 are on a mode boundary: not compared
+
+
+def _spd(rng, C):
+    M = rng.normal(size=(C, 3, 3))
+    A = M @ np.swapaxes(M, 1, 2) + 0.05 * np.eye(3)
+    return A / A[:, :1, :1]
+
+
+def _contacts(rng, K):
+    pts = rng.uniform(-1, 1, (K, 2, 2))
+    ang = rng.uniform(0, 2 * np.pi, (K, 2))
+    nrm = np.stack([np.cos(ang), np.sin(ang)], -1)
+    return contact_wrenches(pts, nrm)
+
+
+# ---------------------------------------------------------------------------
+# the independent enumeration: is there a rest / pivot solution (LP, HiGHS)?
+# ---------------------------------------------------------------------------
+def lp_rest(A, wn, wt, t0, mu):
+    """Largest s with forces (φ1, ψ1, φ2, ψ2) balancing F = A⁻¹t0 (t = 0), φ_i ≥ s and
+    μ'φ_i ± ψ_i ≥ s (ψ_i = 0 for a frictionless contact): rest with both contacts
+    loaded strictly inside their cones iff s > 0 (None: no balance at all)."""
+    F = np.linalg.solve(A, t0)
+    F = F / np.linalg.norm(F)
+    W = np.stack([wn[0], wt[0], wn[1], wt[1]], 1)
+    A_eq = np.hstack([W, np.zeros((3, 1))])
+    rows = []
+    for i in (0, 1):
+        for a, b in ((1.0, 0.0),) + (((mu[i], -1.0), (mu[i], 1.0)) if mu[i] > 0 else ()):
+            r = np.zeros(5)
+            r[2 * i], r[2 * i + 1], r[4] = -a, -b, 1.0
+            rows.append(r)
+    psi = [(None, None) if m > 0 else (0.0, 0.0) for m in mu]
+    res = linprog(np.r_[np.zeros(4), -1.0], A_ub=np.array(rows), b_ub=np.zeros(len(rows)),
+                  A_eq=A_eq, b_eq=-F, bounds=[(None, None), psi[0], (None, None), psi[1],
+                                              (None, 1.0)], method="highs")
+    return -res.fun if res.status == 0 else None
+
+
+def lp_pivot(A, wn, wt, nc, t0, mu, i):
+    """Largest s with contact i sticking (its point at rest: w_n,i·t = w_t,i·t = 0 with
+    t = t0 + A(φ w_n,i + ψ w_t,i)), φ ≥ s, μ'φ ± ψ ≥ s and the other contact separating,
+    w_n,o·t ≥ s.  Pivot strictly possible iff s > 0."""
+    a, b = A @ wn[i], A @ wt[i]
+    A_eq = np.array([[wn[i] @ a, wn[i] @ b, 0.0], [wt[i] @ a, wt[i] @ b, 0.0]])
+    b_eq = -np.array([wn[i] @ t0, wt[i] @ t0])
+    rows = [[-1.0, 0.0, 1.0], [-mu[i], 1.0, 1.0], [-mu[i], -1.0, 1.0]]
+    b_ub = [0.0, 0.0, 0.0]
+    if nc == 2:
+        o = 1 - i
+        rows.append([-(wn[o] @ a), -(wn[o] @ b), 1.0])
+        b_ub.append(wn[o] @ t0)
+    res = linprog([0.0, 0.0, -1.0], A_ub=np.array(rows), b_ub=b_ub, A_eq=A_eq, b_eq=b_eq,
+                  bounds=[(None, None)] * 2 + [(None, 1.0)], method="highs")
+    return -res.fun if res.status == 0 else None
+
+
+def _compare(margin, lp_value):
+    """(agrees, compared): a margin clear of 0 says 'impossible' (> 0) exactly when the
+    LP finds no strictly consistent solution."""
+    if abs(margin) <= TOL or (lp_value is not None and abs(lp_value) <= TOL):
+        return True, False
+    possible = lp_value is not None and lp_value > 0
+    return (margin < 0) == possible, True
+
+
+def test_rest_and_pivot_margins_agree_with_an_lp_enumeration_on_random_contacts():
+    rng = np.random.default_rng(17)
+    C, K = 3, 150
+    A = _spd(rng, C)
+    wn, wt = _contacts(rng, K)
+    nc = np.where(rng.uniform(size=K) < 0.7, 2, 1)
+    t0 = rng.normal(size=(K, 3))
+    t0 /= np.linalg.norm(t0, axis=1, keepdims=True)
+    mu = rng.uniform(0.0, 1.0, (K, 2))
+    rm = rest_margin(A, wn, wt, nc, t0, mu)
+    pm = pivot_margin(A, wn, wt, nc, t0, mu)
+    seen = {"rest": [0, 0], "pivot": [0, 0]}
+    for c in range(C):
+        for k in range(K):
+            if nc[k] == 2:
+                ok, cmp_ = _compare(rm[c, k], lp_rest(A[c], wn[k], wt[k], t0[k], mu[k]))
+                assert ok, (c, k, rm[c, k])
+                seen["rest"][0] += cmp_
+                seen["rest"][1] += cmp_ and rm[c, k] < 0
+            else:
+                assert rm[c, k] == np.inf
+            for i in range(nc[k]):
+                ok, cmp_ = _compare(pm[c, k, i],
+                                    lp_pivot(A[c], wn[k], wt[k], nc[k], t0[k], mu[k], i))
+                assert ok, (c, k, i, pm[c, k, i])
+                seen["pivot"][0] += cmp_
+                seen["pivot"][1] += cmp_ and pm[c, k, i] < 0
+    # both outcomes occur often enough for the comparison to mean something
+    for name, (n, possible) in seen.items():
+        assert n > 200 and 20 <= possible <= n - 20, (name, n, possible)
+
+
+def test_rest_at_a_mixed_friction_corner_agrees_with_the_lp():
+    """μ' = (0, μ): the frictionless contact carries a normal force at zero slip, and rest
+    is a full-dimensional region (docs/theory.md §17.4)."""
+    rng = np.random.default_rng(4)
+    A = _spd(rng, 1)
+    wn, wt = _contacts(rng, 300)
+    t0 = rng.normal(size=(300, 3))
+    mu = np.tile([0.0, 0.8], (300, 1))
+    r = rest_margin(A, wn, wt, 2, t0, mu)[0]
+    n = 0
+    for k in range(300):
+        ok, cmp_ = _compare(r[k], lp_rest(A[0], wn[k], wt[k], t0[k], mu[k]))
+        assert ok, (k, r[k])
+        n += cmp_ and r[k] < 0
+    assert n >= 20
+
+
+def test_cone_distance_outside_is_the_nnls_residual_and_inside_a_ball_fits():
+    rng = np.random.default_rng(3)
+    wn, wt = _contacts(rng, 60)
+    E = cone_generators(wn, wt, 2, rng.uniform(0.05, 1.2, (60, 2)))
+    x = rng.normal(size=(1, 60, 3))
+    x[0, ::2] = np.einsum("kg,kga->ka", rng.uniform(0, 1, (30, 4)), E[::2])   # inside
+    x /= np.linalg.norm(x, axis=-1, keepdims=True)
+    d = cone_distance(x, E)[0]
+    n_in = whole = 0
+    for k in range(60):
+        res = nnls(E[k].T, x[0, k])[1]
+        if d[k] >= 0:
+            assert res == pytest.approx(d[k], abs=1e-9)
+        else:
+            n_in += 1
+            assert res <= 1e-9
+            u = rng.normal(size=(400, 3))
+            u /= np.linalg.norm(u, axis=1, keepdims=True)
+            r = -d[k]
+            inner = [nnls(E[k].T, x[0, k] + 0.999 * r * v)[1] for v in u]
+            assert max(inner) <= 1e-9                        # the ball of radius |d| fits
+            if r < 1.0 - 1e-9:                               # (r = 1: the whole space)
+                outer = [nnls(E[k].T, x[0, k] + 1.2 * r * v)[1] for v in u]
+                assert max(outer) > 0                        # and no larger one does
+            else:
+                whole += 1
+                assert nnls(E[k].T, -x[0, k])[1] <= 1e-9
+    assert 10 < n_in - whole and n_in < 50
+
+
+def test_margins_are_scale_free_and_worst_at_the_design_friction():
+    rng = np.random.default_rng(5)
+    A = _spd(rng, 3)
+    wn, wt = _contacts(rng, 80)
+    t0 = nominal_twists(rng.uniform(-0.5, 0.5, (80, 3)), "world")
+    u = uniqueness_margins(A, wn, wt, 2, t0, 0.6)
+    assert np.allclose(uniqueness_margins(7.3 * A, wn, wt, 2, t0, 0.6), u)
+    prev = uniqueness_margins(A, wn, wt, 2, t0, 0.0)
+    for mu in (0.15, 0.3, 0.45, 0.6):
+        now = uniqueness_margins(A, wn, wt, 2, t0, mu)
+        assert np.all(now <= prev + 1e-12)
+        prev = now
+    # per contact: raising one contact's friction never raises the margin either
+    m1 = uniqueness_margins(A, wn, wt, 2, t0, np.tile([0.6, 0.2], (80, 1)))
+    assert np.all(u <= m1 + 1e-12)
+
+
+def test_nominal_twists_frames():
+    q = np.array([[0.0, 1.0, 0.0], [0.3, 2.0, 0.2], [-0.1, 1.0, -0.4]])
+    tw = nominal_twists(q, "world")
+    # every body point moves straight down in the world at unit speed, without turning
+    from admlib.screws import twist_to_world
+    tW = twist_to_world(tw, q[:, 2])
+    assert np.allclose(tW[:, :2], [0.0, -1.0]) and np.allclose(tW[:, 2], 0.0)
+    assert np.allclose(nominal_twists(q, "tool"), [0.0, -1.0, 0.0])
+    with pytest.raises(ValueError, match="nominal frame"):
+        nominal_twists(q, "base")
+
+
+# ---------------------------------------------------------------------------
+# real cases: the thesis's rect AR 2 μ 0.3 records, on a grid of wide θ bounds
+# ---------------------------------------------------------------------------
+def _record(objective):
+    f = glob.glob(f"data/runs/rect/{objective}/rect-ar02.00-mu0.30-*.json")
+    rec = read_record(f[0])
+    return Task.from_json(rec["task"]), np.array(rec["result"]["admittance"])
+
+
+@pytest.fixture(scope="module")
+def wide_grid():
+    task, _ = _record("velocity")
+    task = dataclasses.replace(task, bounds=Bounds(x_tip=1.87, y_tip=24.5, theta=0.6))
+    an = analyse(task)
+    return task, certification_grid(task, an.states, n_delta=21, n_theta=11, n_two=41)
+
+
+@pytest.mark.parametrize("objective", ["velocity", "friction"])
+@pytest.mark.parametrize("frame", ["tool", "world"])
+def test_records_rest_and_pivot_cases_match_resolve_coulomb(wide_grid, objective, frame):
+    """On the grid, each jam or pivot mode that resolve_coulomb picks has a negative
+    margin of its kind, and wherever every margin is clear of 0 resolve_coulomb picks
+    neither; a sample is also checked against the LP."""
+    task, g = wide_grid
+    _, A = _record(objective)
+    t0 = nominal_twists(g.q, frame)
+    m = resolve_coulomb(A, g.wn, g.wt, g.nc, t0, task.mu)
+    mode, count = m.mode[0], m.count[0]
+    rm = rest_margin(A, g.wn, g.wt, g.nc, t0, task.mu)[0]
+    pm = pivot_margin(A, g.wn, g.wt, g.nc, t0, task.mu)[0]
+    assert np.all(rm[mode == MODE_JAM] < 0)
+    assert np.all(pm[mode == MODE_STICK_ONE, 0] < 0)
+    assert np.all(pm[mode == MODE_STICK_TWO, 1] < 0)
+    clear = np.minimum(rm, pm.min(-1)) > TOL
+    assert not np.any(np.isin(mode[clear], [MODE_JAM, MODE_STICK_ONE, MODE_STICK_TWO]))
+    # where a margin is negative, that mode is consistent: resolve_coulomb picked it or
+    # found more than one mode
+    for bad, want in ((rm < -TOL, MODE_JAM), (pm[:, 0] < -TOL, MODE_STICK_ONE),
+                      (pm[:, 1] < -TOL, MODE_STICK_TWO)):
+        assert np.all((mode[bad] == want) | (count[bad] > 1) | (mode[bad] < 0))
+    rng = np.random.default_rng(1)
+    for k in rng.choice(len(g), 60, replace=False):
+        if g.nc[k] == 2:
+            assert _compare(rm[k], lp_rest(A, g.wn[k], g.wt[k], t0[k], [task.mu] * 2))[0]
+        for i in range(g.nc[k]):
+            lp = lp_pivot(A, g.wn[k], g.wt[k], g.nc[k], t0[k], [task.mu] * 2, i)
+            assert _compare(pm[k, i], lp)[0]
+
+
+def test_the_velocity_record_pivots_and_rests_where_the_issue_says(wide_grid):
+    """The velocity-selected A of rect AR 2 μ 0.3 (issue 17): the peg can pivot on E3-V3
+    at large tilt (tool approach) and rest wedged in V4-E2 E6-V4 (world approach); the
+    friction-selected A cannot rest there in the world approach."""
+    task, g = wide_grid
+    _, Av = _record("velocity")
+    _, Af = _record("friction")
+    ids = np.array(g.ids)
+    t_tool, t_world = nominal_twists(g.q, "tool"), nominal_twists(g.q, "world")
+    piv = pivot_margin(Av, g.wn, g.wt, g.nc, t_tool, task.mu)[0, :, 0]
+    assert np.any(piv[ids == "E3-V3"] < -0.01)
+    rest_v = rest_margin(Av, g.wn, g.wt, g.nc, t_world, task.mu)[0]
+    rest_f = rest_margin(Af, g.wn, g.wt, g.nc, t_world, task.mu)[0]
+    pair = ids == "V4-E2 E6-V4"
+    small = pair & (np.abs(g.q[:, 2]) < np.radians(12))
+    assert np.any(rest_v[small] < -0.01)
+    assert np.all(rest_f[small] > 0)
+
+
+# ---------------------------------------------------------------------------
+# the force bound
+# ---------------------------------------------------------------------------
+def test_held_force_margin_is_linear_in_A_and_signs_the_bound():
+    rng = np.random.default_rng(11)
+    A = _spd(rng, 6)
+    wn, wt = _contacts(rng, 200)
+    wn, wt = wn[:, 0], wt[:, 0]
+    t0 = nominal_twists(rng.uniform(-0.3, 0.3, (200, 3)), "world")
+    mu = rng.uniform(0, 0.8, 200)
+    g = held_force_margin(A, wn, wt, t0, mu, phi_max=2.0)
+    g2 = held_force_margin(0.3 * A[:1] + 0.7 * A[1:2], wn, wt, t0, mu, phi_max=2.0)
+    fin = np.isfinite(g2[0])
+    assert np.allclose(g2[0][fin], (0.3 * g[0] + 0.7 * g[1])[fin])      # affine in A
+    phi = contact_forces(A, wn[:, None], wt[:, None], 1, t0, mu)[..., 0]
+    # compare where the unique Coulomb motion is the slide of docs/theory.md §5 (friction
+    # opposing the nominal sliding), the motion the linear bound is written for
+    m = resolve_coulomb(A, wn[:, None], wt[:, None], 1, t0, mu)
+    s = np.where(np.einsum("ka,ka->k", wt, t0) > 0, -1.0, 1.0)
+    slide = (m.mode == MODE_ONE) & (m.psi[..., 0] * s >= 0)
+    ok = slide & np.isfinite(phi) & (phi > 0) & np.isfinite(g) & (np.abs(g) > 1e-9)
+    assert ok.sum() > 200
+    assert np.all((g[ok] >= 0) == (phi[ok] <= 2.0))
+    fm = force_margin(A, wn[:, None], wt[:, None], 1, t0, mu, phi_max=2.0)
+    assert np.all((fm[ok] >= 0) == (g[ok] >= 0))
+    with pytest.raises(ValueError, match="phi_max"):
+        held_force_margin(A, wn, wt, t0, mu, phi_max=0.0)
+
+
+def test_force_bound_against_simulated_peak_forces():
+    """The simulator's per-path peak φ equals the largest φ that contact_forces gives on
+    the configurations the path visited; a bound just above it holds there and a bound
+    below it fails there."""
+    from admlib.simulate import random_starts, simulate
+    f = glob.glob("data/runs/rect/velocity/rect-ar06.00-mu0.30-*.json")[0]
+    rec = read_record(f)
+    task = Task.from_json(rec["task"])
+    A = np.array(rec["result"]["admittance"])
+    starts = random_starts(task, 6, np.random.default_rng(2))
+    r = simulate(task, A, starts, record=True)
+    checked = 0
+    for k, p in enumerate(r.paths):
+        held = [j for j, s in enumerate(p["state"]) if s and s != "free"]
+        if not held or r.phi_max[k] <= 0:
+            continue
+        cs = ConfigSet.from_ids(task, [p["state"][j] for j in held], p["q"][held])
+        phi = contact_forces(A[None], cs.wn, cs.wt, cs.nc, task.t0, task.mu)[0]
+        peak = np.nanmax(phi)
+        assert peak == pytest.approx(r.phi_max[k], rel=1e-6)
+        for scale, sign in ((1.001, 1), (0.9, -1)):
+            fm = force_margin(A[None], cs.wn, cs.wt, cs.nc, task.t0, task.mu,
+                              phi_max=scale * r.phi_max[k])[0]
+            assert (np.nanmin(fm) >= 0) == (sign > 0)
+        checked += 1
+    assert checked >= 3
+
+
+def test_force_in_newtons_and_the_physical_admittance():
+    A = np.array([[1.0, 0.0, -0.3], [0.0, 2.0, 0.0], [-0.3, 0.0, 0.2]])
+    # b = 0.2 N·s/mm, v0 = 5 mm/s: one force unit is 1 N
+    assert float(force_newtons(3.0, A, damping=0.2, speed=5.0)) == pytest.approx(3.0)
+    # the same physical wrist described by 2A: φ halves, newtons stay
+    assert float(force_newtons(1.5, 2 * A, damping=0.2, speed=5.0)) == pytest.approx(3.0)
+    P = physical_admittance(A, damping=0.2, speed=5.0, width_mm=8.0)
+    assert P[0, 0] == pytest.approx(1 / 0.2)                # mm/(s·N): the inverse damping
+    assert P[2, 2] == pytest.approx(5.0 * 0.2 / 64.0)
+    # power is unit-consistent: w·t in N·mm/s equals f_u·v0·(w_code·t_code)
+    w_code, t_code = np.array([0.3, -1.0, 0.2]), A @ np.array([0.3, -1.0, 0.2])
+    w_phys = np.array([0.3, -1.0, 0.2 * 8.0]) * 1.0            # N, N, N·mm
+    t_phys = P @ w_phys
+    assert t_phys @ w_phys == pytest.approx(1.0 * 5.0 * (w_code @ t_code))
+    with pytest.raises(ValueError, match="damping"):
+        force_newtons(1.0, A, damping=-1.0, speed=5.0)
+
+
+def test_bad_friction_is_named():
+    wn, wt = contact_wrenches([[[0.0, 0.0]]], [[[0.0, 1.0]]])
+    with pytest.raises(ValueError, match="friction"):
+        rest_margin(np.eye(3), wn, wt, [1], [0.0, -1.0, 0.0], -0.1)
