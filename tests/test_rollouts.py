@@ -111,9 +111,17 @@ def test_summary_has_the_issue_columns_and_a_row_per_task_and_admittance(tmp_pat
     assert set(REQUIRED) <= set(header)
     rows = _rows(tmp_path)
     assert [(r["shape"], r["admittance"]) for r in rows] == [(s.shape, s.admittance) for s in specs]
-    for r in rows:
-        assert sum(int(r[k]) for k in M.OUTCOMES) == int(r["starts"]) == 6
-        assert float(r["time_from_contact_median"] or 0) <= float(r["time_median"] or 0)
+    # each row against the simulator rerun on the row's starts: the outcome counts, and
+    # the median insertion time from the first contact (NumPy's median; the rollout
+    # files store times to ~6 digits)
+    for spec, r in zip(specs, rows):
+        task = spec.task()
+        res = simulate(task, admittance(task, spec.admittance), M.spec_starts(spec))
+        assert {k: int(r[k]) for k in M.OUTCOMES} == res.counts() and int(r["starts"]) == 6
+        tfc = res.time_from_contact[np.isfinite(res.time_from_contact)]
+        got = r["time_from_contact_median"]
+        assert (float(got) == pytest.approx(float(np.median(tfc)), rel=1e-5) if len(tfc)
+                else got == "")
     parsed = M.read_summary(tmp_path / "rollouts" / "summary.csv")
     assert parsed[0]["starts"] == 6 and isinstance(parsed[0]["mu"], float)
 

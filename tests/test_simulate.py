@@ -667,23 +667,38 @@ def test_record_fields_are_consistent():
     task = rect_task(6.0, 0.3)
     A = admittance(task, "velocity")
     q = _random_starts(task, 12, seed=5)
-    res = simulate(task, A, q)
+    res = simulate(task, A, q, record=True)
     assert set(res.outcomes) <= set(OUTCOMES) and len(res) == 12
     asm = res.outcome == 0
     assert np.all(np.isfinite(res.insertion_time[asm])) and np.all(np.isnan(res.insertion_time[~asm]))
     assert np.all(res.final_rms[asm] < 0.25)
-    chord = np.linalg.norm(tip_world(task, res.q_final) - tip_world(task, q), axis=1)
-    assert np.all(res.path_length >= chord - 1e-9) and np.all(res.theta_max >= np.abs(q[:, 2]))
-    assert np.all(res.phi_max >= 0) and all(res.states[k][0] == "free" for k in range(12))
+    # each path's summaries agree with its recorded poses: the tip's arc length with the
+    # polyline through them (steps of dt = 0.05, so equal to ~1e-8), |θ| with their peak
+    for k in range(12):
+        Q = np.asarray(res.paths[k]["q"])
+        poly = np.linalg.norm(np.diff(tip_world(task, Q), axis=0), axis=1).sum()
+        assert res.path_length[k] == pytest.approx(poly, rel=1e-6)
+        assert res.theta_max[k] == np.abs(Q[:, 2]).max()
+    # the peak φ is the largest over the pairs held, positive exactly when a contact was
+    # held; a path starts 'free' exactly when its first contact comes later
+    assert np.array_equal(res.phi_max, res.phi_pairs.max(1))
+    assert np.array_equal(res.phi_max > 0, res.contact_time > 0)
+    assert [s[0] == "free" for s in res.states] == list(res.first_contact > 0)
 
 
 def test_simulate_command(capsys, tmp_path):
     from admlib.cli import main
-    assert main(["simulate", "--shape", "tri", "--ar", "3", "--mu", "0.3", "--admittance", "rcc",
-                 "--starts", "20", "--seed", "2", "--json"]) == 0
+    # rect AR 3 at μ 0.7 under the identity: of the 20 paths 9 fail inside the bounds, 2
+    # after leaving them
+    assert main(["simulate", "--shape", "rect", "--ar", "3", "--mu", "0.7", "--admittance",
+                 "identity", "--starts", "20", "--seed", "2", "--json"]) == 0
     out = __import__("json").loads(capsys.readouterr().out)
     assert out["starts"] == 20 and sum(out[k] for k in OUTCOMES) == 20
-    assert out["failed_in_bounds"] <= 20 - out["assembled"]
+    # the same 20 starts simulated directly: the counts the command printed
+    task = make_task("rect", 3, 0.7)
+    res = simulate(task, np.eye(3), random_starts(task, 20, np.random.default_rng(2)))
+    assert {k: out[k] for k in OUTCOMES} == res.counts()
+    assert out["failed_in_bounds"] == int(np.sum((res.outcome != 0) & ~res.left_bounds))
     assert main(["simulate", "--shape", "rect", "--ar", "6", "--admittance",
                  str(tmp_path / "nope.json"), "--starts", "5"]) == 2
     assert "nope.json" in capsys.readouterr().err
