@@ -25,6 +25,7 @@ import numpy as np
 
 from .geometry import Task, TaskError, rot2
 from .motion import contact_wrenches
+from .tolerances import PARALLEL
 
 __all__ = ["Contact", "parse_state", "single_config", "two_point_config", "ConfigSet",
            "USES", "contact_geometry", "edge_length"]
@@ -144,7 +145,7 @@ def two_point_config(task: Task, state_id: str, theta):
     with np.errstate(divide="ignore", invalid="ignore"):
         dl1 = (-rhs[..., 0] * d2[..., 1] + rhs[..., 1] * d2[..., 0]) / det
         dl2 = (d1[..., 0] * rhs[..., 1] - d1[..., 1] * rhs[..., 0]) / det
-    bad = np.abs(det) < 1e-12
+    bad = np.abs(det) < PARALLEL
     dl1 = np.where(bad, np.nan, dl1)
     dl2 = np.where(bad, np.nan, dl2)
     p = b1 + dl1[..., None] * d1

@@ -42,6 +42,7 @@ import numpy as np
 from .configs import ConfigSet, Contact, parse_state
 from .feasibility import TOL, _minimise, _refine, feasibility, is_feasible
 from .geometry import Task
+from .tolerances import EMPTY, ON_EDGE, PARALLEL, STRAIGHT, TOUCH, VERTEX_VERTEX
 
 __all__ = ["TOL", "N_PIECES", "ContactState", "Analysis", "enumerate_states",
            "constraint_extremals", "velocity_extremals", "certification_grid", "analyse",
@@ -154,11 +155,11 @@ def _candidates(task: Task) -> tuple:
     for i in range(len(fx)):
         e_in = fx[i] - fx[i - 1]
         e_out = fx[(i + 1) % len(fx)] - fx[i]
-        if e_in[0] * e_out[1] - e_in[1] * e_out[0] < -1e-12:   # convex corner of the solid
+        if e_in[0] * e_out[1] - e_in[1] * e_out[0] < -STRAIGHT:   # convex corner of the solid
             out += [Contact("VE", i, j) for j in range(len(task.peg))]
     out += [Contact("EV", i, j) for i in range(len(fx)) for j in range(len(task.peg))]
     p = _contact_params(task, out)
-    keep = p.th - p.tl > 1e-12
+    keep = p.th - p.tl > EMPTY
     return tuple(c for c, k in zip(out, keep) if k)
 
 
@@ -205,7 +206,7 @@ def _two_point(p: _Params, i1, i2, theta):
     with np.errstate(divide="ignore", invalid="ignore"):
         x1 = (-r[..., 0] * d2[..., 1] + r[..., 1] * d2[..., 0]) / det
         x2 = (d1[..., 0] * r[..., 1] - d1[..., 1] * r[..., 0]) / det
-    bad = np.abs(det) < 1e-12
+    bad = np.abs(det) < PARALLEL
     x1 = np.where(bad, np.nan, x1); x2 = np.where(bad, np.nan, x2)
     xy = b1 + x1[..., None] * d1
     return np.concatenate([xy, theta[..., None]], -1), np.stack([x1, x2], -1)
@@ -217,11 +218,11 @@ def _f_two(task, p, i1, i2, theta, strict=False):
     L1, L2 = p.length[i1], p.length[i2]
     with np.errstate(invalid="ignore"):
         if strict:      # strictly inside both edges (vertex-vertex is not a state)
-            e1, e2 = 1e-9 * L1, 1e-9 * L2
+            e1, e2 = VERTEX_VERTEX * L1, VERTEX_VERTEX * L2
             out = ((dl[..., 0] <= e1) | (dl[..., 0] >= L1 - e1) | (dl[..., 1] <= e2)
                    | (dl[..., 1] >= L2 - e2))
         else:
-            e = 1e-12
+            e = ON_EDGE
             out = ((dl[..., 0] < -e) | (dl[..., 0] > L1 + e) | (dl[..., 1] < -e)
                    | (dl[..., 1] > L2 + e))
     return np.where(out | ~np.isfinite(dl).all(-1), np.inf, f)
@@ -580,7 +581,7 @@ def velocity_extremals(task: Task, states) -> ConfigSet:
                 for t in (t0, t1):
                     ids.append(s.id)
                     qs.append(_config(task, s, None, t))
-    keep = [k for k, q in enumerate(qs) if q[1] > task.y_assembled + 1e-9]
+    keep = [k for k, q in enumerate(qs) if q[1] > task.y_assembled + TOUCH]
     return _build(task, [ids[k] for k in keep], [qs[k] for k in keep], "velocity")
 
 

@@ -3,8 +3,8 @@ boundaries of feasible sets (docs/theory.md §3–§4).
 
 A configuration is feasible when it lies inside the bounds and the assembled region's
 complement (``geometry.bound_violation`` ≤ 0) and the peg does not penetrate the fixed
-part by more than ``TOL`` (the separating-axis depth of ``geometry.penetration_depth``,
-here with the peg's own projections precomputed in the body frame).
+part by more than ``TOL`` = :data:`admlib.tolerances.TOUCH` (the separating-axis depth
+of :func:`admlib.penetration.penetration_depth`).
 
 >>> from admlib.geometry import rect_task
 >>> t = rect_task(6)
@@ -16,57 +16,18 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import Task, bound_violation
+from .penetration import penetration_depth
+from .tolerances import TOUCH
 
 __all__ = ["TOL", "feasibility", "is_feasible"]
 
-TOL = 1e-9          # penetration depth that still counts as touching
+TOL = TOUCH         # penetration depth that still counts as touching
 _M = 15             # points per multi-section step
 
 
 # ----------------------------------------------------------------------------
 # Feasibility, vectorised
 # ----------------------------------------------------------------------------
-def _sat_prep(task: Task):
-    """Constant parts of the separating-axis test (as geometry.penetration_depth)."""
-    if "contact.sat" not in task._cache:
-        T = task.triangles
-        et = np.roll(T, -1, axis=1) - T
-        nt = np.stack([et[..., 1], -et[..., 0]], -1)
-        nt /= np.linalg.norm(nt, axis=-1, keepdims=True)
-        tt = np.einsum("mad,mvd->mav", nt, T)
-        P = task.peg
-        e = np.roll(P, -1, 0) - P
-        npg = np.stack([e[:, 1], -e[:, 0]], -1)
-        npg /= np.linalg.norm(npg, axis=-1, keepdims=True)
-        pp = npg @ P.T
-        task._cache["contact.sat"] = (T, nt.reshape(-1, 2), tt.min(-1).ravel(),
-                                      tt.max(-1).ravel(), npg, pp.min(1), pp.max(1))
-    return task._cache["contact.sat"]
-
-
-def _depth(task: Task, q) -> np.ndarray:
-    """Same value as :func:`admlib.geometry.penetration_depth` (q of shape (K, 3)),
-    about 2.5x faster: the triangles are projected in the body frame, where the peg's
-    own projections are constants."""
-    T, ntf, tmin, tmax, npg, pmin, pmax = _sat_prep(task)
-    K, M = len(q), len(T)
-    c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
-    dx = T[None, :, :, 0] - q[:, None, None, 0]
-    dy = T[None, :, :, 1] - q[:, None, None, 1]
-    c3, s3 = c[:, None, None], s[:, None, None]
-    bx, by = c3 * dx + s3 * dy, c3 * dy - s3 * dx                  # (K, M, 3) body frame
-    pr = bx[..., None] * npg[:, 0] + by[..., None] * npg[:, 1]      # (K, M, 3, n)
-    hi1 = np.maximum(np.maximum(pr[:, :, 0], pr[:, :, 1]), pr[:, :, 2])
-    lo1 = np.minimum(np.minimum(pr[:, :, 0], pr[:, :, 1]), pr[:, :, 2])
-    ov1 = np.minimum(pmax, hi1) - np.maximum(pmin, lo1)            # (K, M, n)
-    P = task.peg
-    wx = c[:, None] * P[:, 0] - s[:, None] * P[:, 1] + q[:, 0, None]
-    wy = s[:, None] * P[:, 0] + c[:, None] * P[:, 1] + q[:, 1, None]
-    pr2 = wx[:, :, None] * ntf[:, 0] + wy[:, :, None] * ntf[:, 1]  # (K, n, 3M)
-    ov2 = (np.minimum(tmax, pr2.max(1)) - np.maximum(tmin, pr2.min(1))).reshape(K, M, 3)
-    return np.minimum(ov1.min(-1), ov2.min(-1)).max(-1)
-
-
 def feasibility(task: Task, q) -> np.ndarray:
     """f(q) = max(penetration − TOL, bound_violation): feasible ⇔ f ≤ 0.
 
@@ -83,7 +44,7 @@ def feasibility(task: Task, q) -> np.ndarray:
     f = np.where(bad, np.inf, f)
     rows = np.nonzero(f <= 0)[0]
     if len(rows):
-        f[rows] = np.maximum(_depth(task, q[rows]) - TOL, f[rows])
+        f[rows] = np.maximum(penetration_depth(task, q[rows]) - TOL, f[rows])
     return f.reshape(shp)
 
 

@@ -21,6 +21,8 @@ from typing import Iterable
 
 import numpy as np
 
+from .penetration import overlap_area, penetration_depth, point_in_polygon
+
 __all__ = [
     "TaskError", "Bounds", "Task", "rect_task", "tri_task", "stake_task", "make_task",
     "custom_task", "rot2", "peg_world", "tip_world", "polygon_area", "polygon_centroid",
@@ -411,16 +413,6 @@ class Task:
                 f"peg={len(self.peg)} vertices, fixed={len(self.fixed)} vertices)")
 
 
-def _inside(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Whether points lie inside a simple polygon (even-odd rule; boundary: either)."""
-    x, y = pts[:, 0, None], pts[:, 1, None]
-    a, b = poly, np.roll(poly, -1, 0)
-    up = (a[:, 1] <= y) != (b[:, 1] <= y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xc = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
-    return (np.sum(up & (xc > x), axis=1) % 2) == 1
-
-
 def mouth(fixed, x0: float = 0.0) -> tuple[float, float]:
     """The x-interval of the hole's mouth above ``x0``: the opening of the fixed part
     just below the lower of its two rims (the highest points left and right of x0).
@@ -447,7 +439,7 @@ def _check_fit(task: "Task") -> None:
     """The peg must fit its hole at the assembled pose q = (0, 0, 0), and the bounds on
     the tip's x must lie inside the hole's mouth (the chamfer), docs/theory.md §2–§3."""
     if float(penetration_depth(task, [0.0, 0.0, 0.0])) > 1e-9:
-        inside = np.nonzero(_inside(task.fixed, task.peg))[0]
+        inside = np.nonzero(point_in_polygon(task.fixed, task.peg))[0]
         where = (f"vertex V{inside[0] + 1} {task.peg[inside[0]].tolist()!r} lies inside the "
                  "fixed part" if len(inside) else "the peg overlaps the fixed part")
         raise TaskError(f"peg does not fit the hole at the assembled pose q = (0, 0, 0): {where}"
@@ -627,54 +619,3 @@ def bound_violation(task: Task, q) -> np.ndarray:
              b.theta[0] - q[..., 2], q[..., 2] - b.theta[1],
              task.y_assembled - q[..., 1]]
     return np.max(np.stack(parts, -1), -1)
-
-
-def penetration_depth(task: Task, q) -> np.ndarray:
-    """Signed penetration of the peg into the fixed part, by separating axes.
-
-    For each triangle of the fixed part the depth is the smallest overlap of the two
-    projections over the candidate axes (edge normals of both).  Positive means the
-    interiors overlap; ≤ 0 means touching or apart (≈ minus the gap, near contact).
-    Shape q.shape[:-1].
-
-    >>> t = rect_task(6)
-    >>> float(penetration_depth(t, [0, 0, 0])) <= 1e-12     # assembled: touching walls? no
-    True
-    >>> float(penetration_depth(t, [0.3, 0, 0])) > 0        # pushed into the wall
-    True
-    """
-    q = np.asarray(q, float)
-    shp = q.shape[:-1]
-    q = q.reshape(-1, 3)
-    P = peg_world(task, q)                              # (K, n, 2)
-    T = task.triangles                                  # (M, 3, 2)
-    # peg edge normals (K, n, 2)
-    e = np.roll(P, -1, axis=1) - P
-    npeg = np.stack([e[..., 1], -e[..., 0]], -1)
-    npeg /= np.linalg.norm(npeg, axis=-1, keepdims=True)
-    et = np.roll(T, -1, axis=1) - T
-    ntri = np.stack([et[..., 1], -et[..., 0]], -1)
-    ntri /= np.linalg.norm(ntri, axis=-1, keepdims=True)   # (M, 3, 2)
-    # peg axes: projections (K, n_ax, n_v) and (K, M, n_ax, 3)
-    pp = np.einsum("kad,kvd->kav", npeg, P)
-    pt = np.einsum("kad,mvd->kmav", npeg, T)
-    ov1 = (np.minimum(pp.max(-1)[:, None], pt.max(-1)) -
-           np.maximum(pp.min(-1)[:, None], pt.min(-1)))          # (K, M, n)
-    # triangle axes: (M, 3, 3) and (K, M, 3, n)
-    tt = np.einsum("mad,mvd->mav", ntri, T)
-    tp = np.einsum("mad,kvd->kmav", ntri, P)
-    ov2 = (np.minimum(tt.max(-1)[None], tp.max(-1)) -
-           np.maximum(tt.min(-1)[None], tp.min(-1)))             # (K, M, 3)
-    depth = np.minimum(ov1.min(-1), ov2.min(-1))                  # (K, M)
-    return depth.max(-1).reshape(shp)
-
-
-def overlap_area(task: Task, q) -> np.ndarray:
-    """Area of the peg inside the fixed part, by shapely (an independent check)."""
-    from shapely.geometry import Polygon
-    q = np.asarray(q, float)
-    shp = q.shape[:-1]
-    P = peg_world(task, q.reshape(-1, 3))
-    F = Polygon(task.fixed)
-    out = np.array([Polygon(p).intersection(F).area for p in P])
-    return out.reshape(shp)

@@ -19,9 +19,10 @@ import os
 
 import numpy as np
 
+from .tolerances import TIE
+
 __all__ = ["AVAILABLE", "single", "double"]
 
-_TIE = 1e-12
 MODE_FREE, MODE_ONE, MODE_TWO, MODE_BOTH, MODE_FAIL = 0, 1, 2, 3, -1
 
 try:                                                  # pragma: no cover - import guard
@@ -54,7 +55,7 @@ def _single_kernel(An, At, wn, wt, n0, d0, mu, t0, t, valid, mode, phi):
             for f in range(n):
                 m = mu[f, k]
                 fric = m > 0
-                tie = (abs(d0[k]) <= _TIE) and fric
+                tie = (abs(d0[k]) <= TIE) and fric
                 s_nom = -1.0 if d0[k] > 0 else 1.0
                 nopt = 2 if tie else 1
                 count = 0
@@ -125,7 +126,7 @@ def _double_kernel(An, At, wn, wt, n0, d0, mu, nc, t0, t, valid, mode, phi):
                     o = 1 - i
                     m = mu[f, k, i]
                     fric = m > 0
-                    tie = (abs(d0[k, i]) <= _TIE) and fric
+                    tie = (abs(d0[k, i]) <= TIE) and fric
                     s_nom = -1.0 if d0[k, i] > 0 else 1.0
                     nopt[i] = 2 if tie else 1
                     for j in range(nopt[i]):

@@ -25,6 +25,7 @@ import numpy as np
 
 from . import kernels as _kernels
 from .screws import wrench
+from .tolerances import FULL_RANK, TIE
 
 __all__ = ["Motion", "contact_wrenches", "resolve_motion", "resolve_corners", "friction_corners",
            "MODE_FREE", "MODE_ONE", "MODE_TWO", "MODE_BOTH", "MODE_FAIL",
@@ -33,7 +34,6 @@ __all__ = ["Motion", "contact_wrenches", "resolve_motion", "resolve_corners", "f
 MODE_FREE, MODE_ONE, MODE_TWO, MODE_BOTH, MODE_FAIL = 0, 1, 2, 3, -1
 # modes of resolve_coulomb only: contact 1 (2) sticks with the other separating; both stick
 MODE_STICK_ONE, MODE_STICK_TWO, MODE_JAM = 4, 5, 6
-_TIE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ def _sign_options(d0, mu):
     ``d0`` (K,) = w_t·t0; ``mu`` (n, K).  The sign is −sign(w_t·t0); only at a tie
     (w_t·t0 = 0 with μ' > 0) are both signs tried, so without ties there is a single
     option and no wasted work."""
-    tie = (np.abs(d0) <= _TIE) & (mu > 0)
+    tie = (np.abs(d0) <= TIE) & (mu > 0)
     s_nom = np.where(d0 > 0, -1.0, 1.0)
     ones = np.ones(mu.shape, bool)
     if not tie.any():
@@ -469,7 +469,7 @@ def _jam(A, wn, wt, rows, t0, mus):
     W = np.stack([wn[:, 0], wt[:, 0], wn[:, 1], wt[:, 1]], -1)                 # (K, 3, 4)
     h = np.stack([(-1) ** k * np.linalg.det(np.delete(W, k, axis=2)) for k in range(4)], -1)
     WW = W @ np.swapaxes(W, 1, 2)
-    full = rows & (np.abs(np.linalg.det(WW)) > 1e-24)
+    full = rows & (np.abs(np.linalg.det(WW)) > FULL_RANK)
     WW = np.where(full[:, None, None], WW, np.eye(3))
     y = np.linalg.solve(WW[None], -F[..., None])[..., 0]
     xp = np.einsum("kai,cka->cki", W, y)                                      # (C, K, 4)

@@ -261,13 +261,29 @@ def test_theta_range_matches_dense_scan():
 # ---------------------------------------------------------------------------
 # Feasibility predicate vs shapely
 # ---------------------------------------------------------------------------
-def test_fast_depth_equals_geometry_depth():
+def test_penetration_depth_against_shapely():
+    """The separating-axis depth against shapely (independent): overlapping, depth > 0;
+    apart, depth < 0 and −depth at most the true gap (equal to it for the level
+    rectangular peg between the hole's walls)."""
+    from shapely.geometry import Polygon
     rng = np.random.default_rng(0)
     for task in TASKS.values():
-        q = np.column_stack([rng.uniform(-2, 2, 3000), rng.uniform(-1, 4, 3000),
-                             rng.uniform(-0.1, 0.1, 3000)])
-        from admlib.feasibility import _depth
-        assert np.allclose(_depth(task, q), penetration_depth(task, q), atol=1e-12, rtol=0)
+        q = np.column_stack([rng.uniform(-1.5, 1.5, 1500), rng.uniform(0, 10, 1500),
+                             rng.uniform(-0.1, 0.1, 1500)])
+        dep = penetration_depth(task, q)
+        F = Polygon(task.fixed)
+        pegs = [Polygon(p) for p in peg_world(task, q)]
+        gap = np.array([p.distance(F) for p in pegs])
+        area = np.array([p.intersection(F).area for p in pegs])
+        assert (area > 1e-9).sum() > 100 and (gap > 1e-9).sum() > 100
+        assert np.all(dep[area > 1e-9] > 0)
+        assert np.all(dep[gap > 1e-9] < 0)
+        assert np.all(-dep[gap > 0] <= gap[gap > 0] + 1e-12)
+    task = rect_task(6)                                   # hole 1.1 wide, peg 1.0
+    x = np.linspace(-0.049, 0.049, 9)
+    q = np.column_stack([x, np.full(9, 2.0), np.zeros(9)])
+    gap = [Polygon(p).distance(Polygon(task.fixed)) for p in peg_world(task, q)]
+    assert np.allclose(-penetration_depth(task, q), gap, atol=1e-12, rtol=0)
 
 
 def test_feasibility_agrees_with_shapely_on_contacts(analysis):

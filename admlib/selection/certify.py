@@ -34,6 +34,7 @@ from ..geometry import Task
 from ..invariance import face_segments
 from ..reduction import _cached_matrix, constraint_margins
 from ..screws import admittance_from_params
+from ..tolerances import SIGN_ZERO
 
 __all__ = ["Certificate", "certify", "certify_exchange", "indicators", "cell_at_risk",
            "METHOD"]
@@ -151,7 +152,7 @@ def indicators(A, cs: ConfigSet, t0, frictions, m_min: float, task: Task):
     return np.concatenate([Q, R], -1), ms_all.min(0)[0]
 
 
-def cell_at_risk(fa, fm, fb, zero: float = 1e-13) -> np.ndarray:
+def cell_at_risk(fa, fm, fb, zero: float = SIGN_ZERO) -> np.ndarray:
     """For values of smooth functions at a cell's two ends and its midpoint (..., Q), is any
     function at risk of changing sign inside the cell?  (Module docstring: a sign
     disagreement, a sign change of the quadratic interpolant, or a value below the

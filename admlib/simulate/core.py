@@ -53,6 +53,7 @@ from ..geometry import Task, bound_violation, penetration_depth, tip_world
 from ..metric import ideal_twist, rms_misalignment, velocity_metric
 from ..motion import MODE_BOTH, MODE_ONE, contact_wrenches, resolve_motion
 from ..screws import AdmittanceError, check_admittance
+from ..tolerances import TIE
 from .pairs import Pairs, expo, state_id, task_pairs
 
 __all__ = ["OUTCOMES", "Settings", "Rollouts", "simulate", "check_starts", "StartError"]
@@ -280,7 +281,7 @@ class _Sim:
         ev[:, NC:P] = g
         d0 = wt @ self.t0
         if sref is None:
-            sref = np.where(np.abs(d0) > 1e-9, np.sign(d0), 0.0)
+            sref = np.where(np.abs(d0) > TIE, np.sign(d0), 0.0)
         phc, slide = self.held_solution(wn, wt, nc, sref)
         for k in (0, 1):
             hk = held[:, k]

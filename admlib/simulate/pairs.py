@@ -24,6 +24,8 @@ import numpy as np
 
 from ..configs import Contact
 from ..geometry import Task
+from ..penetration import polygon_distance
+from ..tolerances import STRAIGHT
 
 __all__ = ["Pairs", "task_pairs", "expo", "state_id"]
 
@@ -70,8 +72,8 @@ class Pairs:
                       s * P[:, 0] + c * P[:, 1] + q[:, 1, None]], -1)        # (K, n, 2)
         dx, dy = C[:, 0] - q[:, 0, None], C[:, 1] - q[:, 1, None]
         B = np.stack([c * dx + s * dy, -s * dx + c * dy], -1)              # (K, m, 2)
-        d1, in1 = _signed(W, self.fixed)
-        d2, in2 = _signed(B, P)
+        d1, in1 = polygon_distance(W, self.fixed)
+        d2, in2 = polygon_distance(B, P)
         return np.concatenate([np.where(in1, -d1, d1), np.where(in2, -d2, d2)], 1)
 
     def index(self, pair_id: str) -> int:
@@ -139,25 +141,6 @@ class Pairs:
         return np.where(ev[:, None], n_ev, n_ve)
 
 
-def _signed(X, poly):
-    """Distance of points X (K, n, 2) from the boundary of a polygon, and whether each
-    is inside it (crossing number)."""
-    a = poly
-    b = np.roll(poly, -1, 0)
-    e = b - a
-    l2 = (e * e).sum(1)
-    rx = X[..., None, 0] - a[:, 0]
-    ry = X[..., None, 1] - a[:, 1]                                     # (K, n, M)
-    t = np.clip((rx * e[:, 0] + ry * e[:, 1]) / l2, 0.0, 1.0)
-    d = np.hypot(rx - t * e[:, 0], ry - t * e[:, 1]).min(-1)
-    y = X[..., None, 1]
-    up = (a[:, 1] <= y) != (b[:, 1] <= y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xc = a[:, 0] + (y - a[:, 1]) * e[:, 0] / e[:, 1]
-    inside = (up & (X[..., None, 0] < xc)).sum(-1) % 2 == 1
-    return d, inside
-
-
 def task_pairs(task: Task) -> Pairs:
     """All candidate pairs of a task (cached on it): Vi-Ej for every convex fixed vertex
     and every peg edge, Ei-Vj for every fixed edge and every peg vertex."""
@@ -169,7 +152,7 @@ def task_pairs(task: Task) -> Pairs:
     contacts, base, u, ln, pt, ev, vx, corners = [], [], [], [], [], [], [], []
     for i in range(nf):
         e_in, e_out = fx[i] - fx[i - 1], fx[(i + 1) % nf] - fx[i]
-        if e_in[0] * e_out[1] - e_in[1] * e_out[0] >= -1e-12:
+        if e_in[0] * e_out[1] - e_in[1] * e_out[0] >= -STRAIGHT:
             continue                                       # reflex corner of the solid
         for j in range(npg):
             d = pg[(j + 1) % npg] - pg[j]
