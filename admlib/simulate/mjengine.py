@@ -1,0 +1,543 @@
+"""MuJoCo as a second, independent insertion engine (docs/theory.md §16.4; issue 16 §4).
+
+The same task, admittance and starts as :func:`admlib.simulate.core.simulate`, run in
+MuJoCo's contact solver instead of admlib's §5 motion model.  Nothing of admlib's
+contact states, pair geometry or LCP is used: MuJoCo finds the contacts and their
+forces.
+
+**The model** (:func:`build_mjcf`).  Lengths in peg widths W, time in units of nominal
+travel (the nominal speed is 1), as in docs/theory.md §1.
+
+- The peg is a planar free body: joints ``x`` and ``y`` (world slides) and ``theta``
+  (a hinge about the body origin, the peg's top-centre), so ``qpos`` *is* admlib's
+  q = (x, y, θ) in the world frame.  Its collision geometry is the peg polygon (strictly
+  convex, docs/theory.md §2) extruded to a prism of half-thickness ``Settings.half_z``.
+- The fixed part is cut into convex pieces (:func:`convex_pieces`: ear clipping, then
+  Hertel–Mehlhorn merging), each extruded the same way; their union is the fixed part
+  exactly (``tests/test_mjengine.py`` checks it with shapely).
+- **The wrist** is a damper between the peg and a carrier moving at t0: the body
+  wrench −A⁻¹(t − t0) at the body origin, with t = (v_x, v_y, ω) the body twist.  With
+  A = U·diag(λ)·Uᵀ it is three actuators on a site at the body origin, actuator k with
+  gear u_k (a body-frame wrench direction), gain and velocity bias 1/λ_k and control
+  u_k·t0_B.  Their sum is exactly −A⁻¹(t − t0_B), in the body frame, at every pose.
+- **Mass-shaped step.**  MuJoCo's ``discrete`` integrator solves contacts in the
+  effective metric M̂ = M + h·D, where D = Jᵀ·A⁻¹·J is the damper's velocity derivative
+  (J: joint rates → body twist).  The peg's own mass and inertia are
+  ``Settings.mass`` (1e-9), so M̂ = h·A⁻¹ to one part in 10⁶ or better, and one step gives
+  t = t0 + A·w with w the contact wrench MuJoCo's solver finds: the control law of
+  docs/theory.md §5, memoryless, stable at any step for any SPD A (the friction-selected
+  A on rect AR 2, eigenvalues 6e-6 … 1, included).  A small uniform mass with an explicit
+  damper needs h ≲ 2·m·λ_min, about 1e-6 there.
+- **Contacts**: Coulomb friction μ' on elliptic cones, the Newton solver at tolerance
+  1e-12, ``solref`` (``Settings.timeconst``, damping ratio 1), ``solimp``
+  (``Settings.dmin``, ``Settings.dmax``, width 1e-3), margin 0 and ``impratio``
+  (friction-to-normal stiffness).  ``noslip`` post-processing is *not* used: under the
+  ``discrete`` integrator it builds the Delassus operator from the backbone mass factor
+  alone, without the actuator metric, i.e. from the 1e-9 mass, which would be wrong.
+  Measured penetrations and the sensitivity of rates to these settings: see
+  docs/theory.md §16.4 and ``benchmarks/bench_mjengine.py``.
+
+**Outcomes** (the vocabulary of :data:`admlib.simulate.core.OUTCOMES`), checked every
+step in this order: ``assembled`` (y ≤ y_s, docs/theory.md §3); ``out_of_bounds`` (|θ|
+beyond ``oob_theta`` = 45° or |x_T| beyond ``oob_x`` = the chamfer half-width b, as in
+core); ``jammed`` (in contact and the body twist below ``rest_speed`` for ``rest_window``
+time units; reason ``two contacts at rest`` or ``one contact at rest``, by the number of
+geom pairs carrying force); ``stalled`` (√e fell by less than ``stall_drop`` over
+``stall_window``, as in core; reason ``pivot`` if one contact is then sticking, else
+``no progress``); ``step_limit`` (``max_time``).  φ of a contact is its normal force (the
+sum over the points of one geom pair, which a convex pair has one connected patch of),
+in the units of t = t0 + A·W·φ with admlib's A (a11 = 1), as core reports it.
+
+>>> from admlib.geometry import rect_task
+>>> r = simulate_mujoco(rect_task(2, 0.3), np.eye(3), [[0.2, 3.0, 0.03]])
+>>> r.outcomes, r.states[0][0]
+(['assembled'], 'free')
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import Task, polygon_area, tip_world, triangulate
+from ..metric import rms_misalignment
+from ..screws import AdmittanceError, check_admittance
+from .core import ASSEMBLED, JAMMED, OUT_OF_BOUNDS, STALLED, STEP_LIMIT, Rollouts, check_starts
+
+__all__ = ["MjSettings", "NOMINAL_FRAMES", "convex_pieces", "build_mjcf", "nominal_twist_body",
+           "simulate_mujoco", "free_twist", "mj_version"]
+
+NOMINAL_FRAMES = ("tool", "world")
+_COLLINEAR = 1e-12      # |cross| below which three vertices count as collinear (W²)
+_SLOTS = 2              # contacts reported per convex piece (a convex pair has one patch)
+_SW = 8                 # sensor values per slot: found, force (3), dist, linvel (3)
+
+
+def _mujoco():
+    import mujoco       # imported on use: the rest of admlib does not need it
+    return mujoco
+
+
+def mj_version() -> str:
+    """The MuJoCo version (part of a MuJoCo rollout cache key)."""
+    return _mujoco().__version__
+
+
+@dataclass(frozen=True)
+class MjSettings:
+    """MuJoCo model and stopping settings (time in nominal-travel units, lengths in W)."""
+
+    dt: float = 0.01            # step h
+    mass: float = 1e-9          # the peg's own mass and rotational inertia (M = mass·I)
+    hole_mass: float = 1e12     # the fixed part's mass on its slide (at rest, or the carrier frame)
+    chunk: int = 100            # steps per C rollout call between the stopping checks
+    timeconst_steps: float = 5.0  # solref[0] = timeconst_steps·dt (if stiffness = 0)
+    stiffness: float = 0.0      # > 0: solref = (−stiffness, −damping), direct aref = −b·v − k·r
+    damping: float = 0.0
+    dmin: float = 0.5           # solimp[0]: impedance at zero penetration
+    dmax: float = 0.5           # solimp[1]: impedance at ≥ 1e-3 penetration
+    impratio: float = 10.0      # friction-to-normal impedance ratio (elliptic cones)
+    margin: float = 0.0
+    half_z: float = 0.25        # half-thickness of the extruded prisms
+    max_time: float = 200.0
+    phi_window: float = 0.1     # φ is the normal force averaged over this time
+    stall_window: float = 2.0
+    stall_drop: float = 1e-4
+    rest_speed: float = 1e-3    # |t| (nominal speeds) below which the peg is at rest
+    rest_window: float = 0.5
+    oob_theta: float = math.pi / 4
+    oob_x: float | None = None  # None: the task's chamfer half-width b
+    record: bool = False
+
+
+# ----------------------------------------------------------------------------
+# Convex decomposition of the fixed part
+# ----------------------------------------------------------------------------
+def _cross(o, a, b) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _clean(poly: list) -> list:
+    """Drop vertices collinear with their neighbours (CCW polygon as a list of tuples)."""
+    out = list(poly)
+    k = 0
+    while k < len(out) and len(out) > 3:
+        a, b, c = out[k - 1], out[k], out[(k + 1) % len(out)]
+        if abs(_cross(a, b, c)) <= _COLLINEAR:
+            out.pop(k)
+            k = 0
+        else:
+            k += 1
+    return out
+
+
+def _convex(poly: list) -> bool:
+    n = len(poly)
+    return all(_cross(poly[k - 1], poly[k], poly[(k + 1) % n]) > -_COLLINEAR for k in range(n))
+
+
+def _merge(p: list, q: list):
+    """p ∪ q if they share an edge (as CCW lists) and the union is convex, else None."""
+    for i in range(len(p)):
+        a, b = p[i], p[(i + 1) % len(p)]
+        for j in range(len(q)):
+            if q[j] == b and q[(j + 1) % len(q)] == a:
+                # p from b round to a, then q from a round to b (exclusive ends)
+                pp = [p[(i + 1 + k) % len(p)] for k in range(len(p))]        # b … a
+                qq = [q[(j + 1 + k) % len(q)] for k in range(len(q))]        # a … b
+                u = _clean(pp[:-1] + qq[:-1])
+                return u if _convex(u) else None
+    return None
+
+
+def convex_pieces(fixed) -> list[np.ndarray]:
+    """The fixed part cut into convex CCW polygons whose union is the fixed part:
+    ear-clipping triangles (:func:`admlib.geometry.triangulate`) merged across shared
+    edges while the union stays convex (Hertel–Mehlhorn), largest merges first.
+
+    >>> from admlib.geometry import rect_task
+    >>> len(convex_pieces(rect_task(6).fixed))
+    3
+    """
+    polys = [[tuple(map(float, v)) for v in t] for t in triangulate(fixed)]
+    merged = True
+    while merged:
+        merged = False
+        best = None
+        for i in range(len(polys)):
+            for j in range(i + 1, len(polys)):
+                u = _merge(polys[i], polys[j])
+                if u is not None:
+                    area = abs(polygon_area(np.array(u)))
+                    if best is None or area > best[0]:
+                        best = (area, i, j, u)
+        if best is not None:
+            _, i, j, u = best
+            polys = [p for k, p in enumerate(polys) if k not in (i, j)] + [u]
+            merged = True
+    return [np.array(p) for p in polys]
+
+
+# ----------------------------------------------------------------------------
+# The model
+# ----------------------------------------------------------------------------
+def _mesh(name: str, poly, hz: float) -> str:
+    v = " ".join(f"{x:.17g} {y:.17g} {z:g}" for z in (-hz, hz) for x, y in np.asarray(poly))
+    return f'<mesh name="{name}" vertex="{v}"/>'
+
+
+def build_mjcf(task: Task, A, mu: float, st: MjSettings) -> str:
+    """The MJCF text of the task under admittance A at friction μ' (see module doc).
+
+    The fixed part is a body ``hole`` on a slide along world y with mass
+    ``Settings.hole_mass``: at rest for the ``tool`` approach, moving up at unit speed
+    for ``world`` (the simulation then runs in the carrier's frame, see module doc).
+    Sensor block k (one per convex piece) reports, for the two strongest contacts of
+    the peg with piece k: found, force (contact frame, normal first), dist, linvel."""
+    A = np.asarray(A, float)
+    lam, U = np.linalg.eigh(A)
+    pieces = convex_pieces(task.fixed)
+    hz = st.half_z
+    assets = [_mesh("peg", task.peg, hz)] + [_mesh(f"fixed{k}", p, hz) for k, p in enumerate(pieces)]
+    solref = (f"{-st.stiffness:.17g} {-st.damping:.17g}" if st.stiffness > 0
+              else f"{st.timeconst_steps * st.dt:.17g} 1")
+    contact = (f'solref="{solref}" solimp="{st.dmin:.17g} {st.dmax:.17g} 0.001 0.5 2" '
+               f'margin="{st.margin:.17g}" friction="{mu:.17g} 0 0" condim="3"')
+    fixed = "".join(f'<geom name="fixed{k}" type="mesh" mesh="fixed{k}" contype="2" conaffinity="1" '
+                    f'{contact}/>' for k in range(len(pieces)))
+    acts = "".join(
+        f'<general name="wrist{k}" site="origin" gear="{u[0]:.17g} {u[1]:.17g} 0 0 0 {u[2]:.17g}" '
+        f'gainprm="{1 / l:.17g}" biastype="affine" biasprm="0 0 {-1 / l:.17g}"/>'
+        for k, (l, u) in enumerate(zip(lam, U.T)))
+    sensors = "".join(f'<contact geom1="peg" geom2="fixed{k}" data="found force dist linvel" '
+                      f'reduce="maxforce" num="{_SLOTS}"/>' for k in range(len(pieces)))
+    m, M = st.mass, st.hole_mass
+    return f"""<mujoco model="admlib-{task.shape}">
+<compiler angle="radian"/>
+<option timestep="{st.dt:.17g}" integrator="discrete" gravity="0 0 0" cone="elliptic"
+ solver="Newton" iterations="200" tolerance="1e-12" ls_tolerance="1e-6"
+ impratio="{st.impratio:.17g}"><flag multiccd="enable" warmstart="enable" refsafe="disable"/></option>
+<asset>{"".join(assets)}</asset>
+<worldbody>
+<body name="hole"><inertial pos="0 0 0" mass="{M:.17g}" diaginertia="{M:.17g} {M:.17g} {M:.17g}"/>
+<joint name="hole_y" type="slide" axis="0 1 0" limited="false"/>{fixed}</body>
+<body name="peg"><inertial pos="0 0 0" mass="{m:.17g}" diaginertia="{m:.17g} {m:.17g} {m:.17g}"/>
+<joint name="x" type="slide" axis="1 0 0" limited="false"/>
+<joint name="y" type="slide" axis="0 1 0" limited="false"/>
+<joint name="theta" type="hinge" axis="0 0 1" limited="false"/>
+<geom name="peg" type="mesh" mesh="peg" contype="1" conaffinity="2" {contact}/>
+<site name="origin" pos="0 0 0"/></body></worldbody>
+<actuator>{acts}</actuator><sensor>{sensors}</sensor></mujoco>"""
+
+
+def nominal_twist_body(theta: float, frame: str) -> tuple[float, float, float]:
+    """t0_B, the nominal twist in the body frame at the body origin: ``tool`` (the
+    thesis, docs/theory.md §1) (0, −1, 0); ``world`` (a Cartesian move straight down,
+    t0_W = (0, −1, 0)) R(θ)ᵀ·(0, −1) with ω = 0.
+
+    >>> nominal_twist_body(0.3, "tool")
+    (0.0, -1.0, 0.0)
+    >>> [round(v, 6) for v in nominal_twist_body(math.pi / 2, "world")]
+    [-1.0, -0.0, 0.0]
+    """
+    if frame == "tool":
+        return (0.0, -1.0, 0.0)
+    if frame == "world":
+        return (-math.sin(theta), -math.cos(theta), 0.0)
+    raise ValueError(f"nominal_frame must be one of {', '.join(NOMINAL_FRAMES)}, got {frame!r}")
+
+
+
+
+# ----------------------------------------------------------------------------
+# Rollouts
+# ----------------------------------------------------------------------------
+class _Engine:
+    """One compiled model, stepped in C (``mujoco.rollout``) ``chunk`` steps at a time
+    for every live start, with the stopping rules applied between chunks."""
+
+    def __init__(self, task: Task, A: np.ndarray, mu: float, frame: str, st: MjSettings):
+        mj = _mujoco()
+        from mujoco import rollout
+        self.mj, self.task, self.st, self.frame = mj, task, st, frame
+        self.m = mj.MjModel.from_xml_string(build_mjcf(task, A, mu, st))
+        self.d = mj.MjData(self.m)
+        self.rollout = rollout.Rollout(nthread=0)
+        _, U = np.linalg.eigh(A)
+        # tool: the carrier moves at t0_B = (0, −1, 0) (constant controls u_k·t0_B); world:
+        # the simulation runs in the carrier's frame, the fixed part rising at t0_W reversed
+        self.ctrl = U.T @ np.array(nominal_twist_body(0.0, "tool")) if frame == "tool" else np.zeros(3)
+        self.v_hole = 0.0 if frame == "tool" else 1.0
+        self.P = self.m.nsensordata // (_SLOTS * _SW)
+        self.spec = mj.mjtState.mjSTATE_FULLPHYSICS
+        self.oob_x = task.chamfer_half_width if st.oob_x is None else st.oob_x
+
+    def initial_states(self, q: np.ndarray) -> np.ndarray:
+        mj, m, d = self.mj, self.m, self.d
+        out = np.zeros((len(q), mj.mj_stateSize(m, self.spec)))
+        for k, qk in enumerate(q):
+            mj.mj_resetData(m, d)
+            d.qpos[:] = [0.0, *qk]
+            d.qvel[:] = [self.v_hole, 0.0, 0.0, 0.0]
+            d.ctrl[:] = self.ctrl
+            mj.mj_getState(m, d, out[k], self.spec)
+        return out
+
+    def step(self, states: np.ndarray, K: int):
+        """K steps from every state: (states (B, K, nstate), sensors (B, K, P, slots, 8))."""
+        S, Y = self.rollout.rollout(self.m, self.d, states, self.ctrl[None, None, :], nstep=K)
+        return S, Y.reshape(len(states), K, self.P, _SLOTS, _SW)
+
+    def kinematics(self, S, Y) -> dict:
+        """Per step: q in the fixed part's frame (world), the body twist relative to the
+        fixed part t_B, the load per piece, the largest slip and penetration."""
+        hy, x, y, th = S[..., 1], S[..., 2], S[..., 3], S[..., 4]
+        hv, vx, vy, w = S[..., 5], S[..., 6], S[..., 7], S[..., 8]
+        # step k's velocity was solved at the previous pose, θ_k − h·ω_k (Euler position update)
+        c, s = np.cos(th - self.st.dt * w), np.sin(th - self.st.dt * w)
+        vyr = vy - hv
+        tB = np.stack([c * vx + s * vyr, -s * vx + c * vyr, w], -1)
+        found = Y[..., 0] > 0
+        load = np.sum(np.where(found, np.abs(Y[..., 1]), 0.0), -1)             # (B, K, P)
+        slip = np.where(found, np.hypot(Y[..., 6], Y[..., 7]), 0.0).max((-1, -2))
+        pen = np.where(found, -Y[..., 4], -np.inf).max((-1, -2))
+        return dict(q=np.stack([x, y - hy, th], -1), tB=tB, load=load, slip=slip, pen=pen,
+                    hole_v=hv)
+
+
+@dataclass(eq=False)
+class _Paths:
+    """Per-path accumulators over N starts (the fields of :class:`Rollouts`)."""
+
+    task: Task
+    q0: np.ndarray
+    P: int
+    window: int = 1
+
+    def __post_init__(self):
+        self.tail = np.zeros((len(self.q0), self.window - 1, self.P))
+        N, T = len(self.q0), tip_world(self.task, self.q0)
+        self.outcome = np.full(N, -1)
+        self.reason = [""] * N
+        self.steps = np.zeros(N, int)
+        self.first = np.full(N, np.nan)
+        self.phi = np.zeros((N, self.P))
+        self.codes = [[0] for _ in range(N)]            # loaded-piece bitmasks visited
+        self.theta_max = np.abs(self.q0[:, 2])
+        self.xtip_max = np.abs(T[:, 0])
+        self.tip = T.copy()
+        self.plen = np.zeros(N)
+        self.left = self._left(self.q0)
+        self.ncontact = np.zeros(N, int)
+        self.vm = np.full(N, np.nan)
+        self.pen = np.full(N, -np.inf)
+        self.q = self.q0.copy()
+        self.rest = np.zeros(N, int)
+        self.win_e = rms_misalignment(self.task, self.q0)
+        self.hole_dv = np.zeros(N)
+
+    def _left(self, q):
+        T, b = tip_world(self.task, q), self.task.bounds
+        dy = T[..., 1] - self.task.tip[1]
+        return ((T[..., 0] < b.x_tip[0]) | (T[..., 0] > b.x_tip[1]) | (dy > b.y_tip[1])
+                | (q[..., 2] < b.theta[0]) | (q[..., 2] > b.theta[1]))
+
+    def stops(self, rows, kin, st: MjSettings, oob_x: float):
+        """The first stopping step of each row in the chunk (K if none), its outcome and
+        reason; same-step ties in the order assembled, out_of_bounds, jammed, stalled,
+        step_limit."""
+        task, K, B = self.task, kin["q"].shape[1], len(rows)
+        q, tB, load = kin["q"], kin["tB"], kin["load"]
+        n_stall = max(1, round(st.stall_window / st.dt))
+        n_rest = max(1, round(st.rest_window / st.dt))
+        k = np.arange(K)[None]
+        n = self.steps[rows][:, None] + k + 1                                # global step
+        Tx = tip_world(task, q)[..., 0]
+        nload = (load > 0).sum(-1)
+        atrest = (nload > 0) & (np.linalg.norm(tB, axis=-1) < st.rest_speed)
+        lastoff = np.maximum.accumulate(np.where(atrest, -1, k), 1)
+        run = np.where(lastoff >= 0, k - lastoff, k + 1 + self.rest[rows][:, None])
+        stall = np.zeros((B, K), bool)
+        win = self.win_e[rows].copy()
+        for c in np.nonzero((n[0] % n_stall) == 0)[0]:          # n − k is the same for every row
+            e = rms_misalignment(task, q[:, c])
+            stall[:, c] = e > win - st.stall_drop
+            win = e
+        hits = [q[..., 1] <= task.y_assembled,
+                (np.abs(q[..., 2]) > st.oob_theta) | (np.abs(Tx) > oob_x),
+                run >= n_rest, stall, n >= round(st.max_time / st.dt)]
+        first = np.stack([np.where(h.any(1), np.argmax(h, 1), K) for h in hits])   # (5, B)
+        end = first.min(0)
+        code = np.array([ASSEMBLED, OUT_OF_BOUNDS, JAMMED, STALLED, STEP_LIMIT])[np.argmin(first, 0)]
+        out = np.where(end < K, code, -1)
+        why = [""] * B
+        for j in np.nonzero(out == JAMMED)[0]:
+            why[j] = "two contacts at rest" if nload[j, end[j]] >= 2 else "one contact at rest"
+        for j in np.nonzero(out == STALLED)[0]:
+            one = nload[j, end[j]] == 1 and kin["slip"][j, end[j]] < st.rest_speed
+            why[j] = "pivot" if one else "no progress"
+        self.rest[rows] = run[:, -1]
+        self.win_e[rows] = win
+        return end, out, why
+
+    def accumulate(self, rows, kin, end, dt: float):
+        """Fold the chunk's steps up to each row's stop into the per-path statistics."""
+        from ..metric import ideal_twist, velocity_metric
+        K = kin["q"].shape[1]
+        last = np.minimum(end, K - 1)
+        used = np.arange(K)[None] <= last[:, None]                        # (B, K)
+        q, load = kin["q"], kin["load"]
+        loaded = (load > 0) & used[..., None]
+        anyl = loaded.any(-1)
+        # φ: the normal force averaged over phi_window steps (MuJoCo's sliding contacts
+        # break and re-make every few steps, see module doc), its peak over the path
+        w = self.tail.shape[1] + 1
+        lw = np.concatenate([self.tail[rows], np.where(used[..., None], load, 0.0)], 1)
+        c = np.cumsum(np.concatenate([np.zeros_like(lw[:, :1]), lw], 1), 1)
+        self.phi[rows] = np.maximum(self.phi[rows], ((c[:, w:] - c[:, :-w]) / w).max(1))
+        self.tail[rows] = lw[:, -(w - 1):] if w > 1 else lw[:, :0]
+        k1 = np.where(anyl.any(1), np.argmax(anyl, 1), -1)
+        new = (k1 >= 0) & np.isnan(self.first[rows])
+        self.first[rows[new]] = (self.steps[rows[new]] + k1[new]) * dt
+        T = tip_world(self.task, q)
+        Tprev = np.concatenate([self.tip[rows][:, None], T[:, :-1]], 1)
+        self.plen[rows] += np.where(used, np.hypot(*(T - Tprev).transpose(2, 0, 1)), 0.0).sum(1)
+        self.theta_max[rows] = np.maximum(self.theta_max[rows],
+                                          np.where(used, np.abs(q[..., 2]), 0.0).max(1))
+        self.xtip_max[rows] = np.maximum(self.xtip_max[rows], np.where(used, np.abs(T[..., 0]), 0.0).max(1))
+        self.left[rows] |= (self._left(q) & used).any(1)
+        self.ncontact[rows] += anyl.sum(1)
+        self.pen[rows] = np.maximum(self.pen[rows], np.where(used, kin["pen"], -np.inf).max(1))
+        self.hole_dv[rows] = np.maximum(self.hole_dv[rows], np.where(
+            used, np.abs(kin["hole_v"] - kin["hole_v"][:, :1]), 0.0).max(1))
+        if anyl.any():
+            b, k = np.nonzero(anyl)
+            vm = velocity_metric(kin["tB"][b, k], ideal_twist(self.task, q[b, k]), self.task.peg)
+            worst = np.full(len(rows), -np.inf)
+            np.maximum.at(worst, b, vm)
+            ok = np.isfinite(worst)
+            self.vm[rows[ok]] = np.fmax(self.vm[rows[ok]], worst[ok])
+        code = (loaded * (1 << np.arange(self.P))).sum(-1)
+        for j, r in enumerate(rows):
+            c = code[j, :last[j] + 1]
+            for v in c[np.r_[True, c[1:] != c[:-1]]]:
+                if v != self.codes[r][-1]:
+                    self.codes[r].append(int(v))
+        self.tip[rows] = T[np.arange(len(rows)), last]
+        self.q[rows] = q[np.arange(len(rows)), last]
+        self.steps[rows] += last + 1
+
+    def state_ids(self, names) -> list[list[str]]:
+        lab = lambda c: " ".join(names[p] for p in range(self.P) if c >> p & 1) or "free"  # noqa: E731
+        return [[lab(c) for c in cs] for cs in self.codes]
+
+
+def _run(eng: _Engine, q: np.ndarray) -> _Paths:
+    st = eng.st
+    acc = _Paths(eng.task, q, eng.P, max(1, round(st.phi_window / st.dt)))
+    rows = np.arange(len(q))
+    states = eng.initial_states(q)
+    while len(rows):
+        S, Y = eng.step(states, st.chunk)
+        kin = eng.kinematics(S, Y)
+        end, out, why = acc.stops(rows, kin, st, eng.oob_x)
+        acc.accumulate(rows, kin, end, st.dt)
+        done = out >= 0
+        acc.outcome[rows[done]] = out[done]
+        for j in np.nonzero(done)[0]:
+            acc.reason[rows[j]] = why[j]
+        states = S[~done, -1]
+        rows = rows[~done]
+    return acc
+
+
+def _check(task: Task, A, mu, nominal_frame: str, st: MjSettings):
+    if nominal_frame not in NOMINAL_FRAMES:
+        raise ValueError(f"nominal_frame must be one of {', '.join(NOMINAL_FRAMES)}, "
+                         f"got {nominal_frame!r}")
+    try:
+        A = check_admittance(np.array(A, float))
+    except AdmittanceError as e:
+        raise AdmittanceError(f"admittance {np.array(A).tolist()!r}: {e}") from None
+    if A.shape != (3, 3):
+        raise AdmittanceError(f"admittance must be one 3×3 matrix, got shape {A.shape}")
+    mu = task.mu if mu is None else float(mu)
+    if not (math.isfinite(mu) and mu >= 0):
+        raise ValueError(f"friction mu must be a finite number ≥ 0, got {mu!r}")
+    for name in ("dt", "mass", "hole_mass", "timeconst_steps", "max_time", "stall_window",
+                 "rest_window", "rest_speed", "half_z"):
+        v = getattr(st, name)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"MuJoCo setting {name} must be a finite number > 0, got {v!r}")
+    if not (isinstance(st.chunk, int) and st.chunk >= 1):
+        raise ValueError(f"MuJoCo setting chunk must be an integer ≥ 1, got {st.chunk!r}")
+    return A, mu
+
+
+def simulate_mujoco(task: Task, A, starts, *, mu: float | None = None,
+                    nominal_frame: str = "tool", settings: MjSettings | None = None,
+                    **kw) -> Rollouts:
+    """Roll out every start in MuJoCo under admittance A (body frame, body origin) at
+    friction μ' (default the task's), with the nominal motion in ``nominal_frame``
+    (``tool`` or ``world``, :func:`nominal_twist_body`).  ``kw`` overrides
+    :class:`MjSettings` fields.  Returns :class:`admlib.simulate.core.Rollouts` with
+    ``ambiguous`` 0 (MuJoCo's convex contact problem has one solution), ``events`` the
+    number of changes of the loaded pieces, and the extra arrays ``penetration`` (the
+    largest depth MuJoCo reported, W) and ``hole_dv`` (the fixed part's largest speed
+    change, a check on ``hole_mass``) as attributes.
+
+    Raises :class:`admlib.simulate.core.StartError` for a bad start,
+    :class:`admlib.screws.AdmittanceError` for an A that is not SPD 3×3, ValueError
+    for a bad setting (each naming the value)."""
+    wall = _time.perf_counter()
+    st = settings or MjSettings()
+    if kw:
+        st = MjSettings(**{**st.__dict__, **kw})
+    A, mu = _check(task, A, mu, nominal_frame, st)
+    q = check_starts(task, starts)
+    eng = _Engine(task, A, mu, nominal_frame, st)
+    acc = _run(eng, q)
+    names = tuple(f"fixed{k}" for k in range(eng.P))
+    r = Rollouts(starts=q.copy(), outcome=acc.outcome, states=acc.state_ids(names),
+                 time=acc.steps * st.dt, path_length=acc.plen, phi_max=acc.phi.max(1),
+                 phi_pairs=acc.phi, pair_ids=names, vm_worst=acc.vm, theta_max=acc.theta_max,
+                 xtip_max=acc.xtip_max, left_bounds=acc.left, first_contact=acc.first,
+                 contact_time=acc.ncontact * st.dt, final_rms=rms_misalignment(task, acc.q),
+                 q_final=acc.q, steps=acc.steps, events=np.array([len(c) - 1 for c in acc.codes]),
+                 ambiguous=np.zeros(len(q), int), reason=acc.reason,
+                 wall_s=_time.perf_counter() - wall)
+    r.penetration = np.maximum(acc.pen, 0.0)
+    r.hole_dv = acc.hole_dv
+    return r
+
+
+def free_twist(task: Task, A, wrench_B, q, *, nominal_frame: str = "tool", steps: int = 5,
+               settings: MjSettings | None = None) -> np.ndarray:
+    """The MuJoCo model's body twist (body frame, body origin) in free space under an
+    external body wrench w at the body origin, after ``steps`` steps from pose q: the
+    self-test of the wrist, which must give t0_B + A·w (docs/theory.md §16.4).
+
+    >>> from admlib.geometry import rect_task
+    >>> t = free_twist(rect_task(2), np.diag([1.0, 0.5, 0.25]), [0.2, 0.4, -0.8], [0, 9, 0])
+    >>> np.round(t, 6).tolist()
+    [0.2, -0.8, -0.2]
+    """
+    st = settings or MjSettings()
+    A, _ = _check(task, A, None, nominal_frame, st)
+    eng = _Engine(task, A, task.mu, nominal_frame, st)
+    mj, m, d = eng.mj, eng.m, eng.d
+    w = np.asarray(wrench_B, float)
+    mj.mj_resetData(m, d)
+    d.qpos[:] = [0.0, *np.asarray(q, float)]
+    d.qvel[0] = eng.v_hole
+    d.ctrl[:] = eng.ctrl
+    for _ in range(steps):
+        th = d.qpos[3]
+        c, s = math.cos(th), math.sin(th)
+        d.qfrc_applied[1:] = [c * w[0] - s * w[1], s * w[0] + c * w[1], w[2]]   # body → world
+        mj.mj_step(m, d)
+    # the step's velocity is solved in the body frame at the step's start pose (c, s)
+    vx, vyr, om = d.qvel[1], d.qvel[2] - d.qvel[0], d.qvel[3]
+    return np.array([c * vx + s * vyr, -s * vx + c * vyr, om])
