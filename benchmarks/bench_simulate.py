@@ -76,6 +76,47 @@ def whole_set(a):
     print(f"  rate        {n / wall:.0f} rollouts/s")
 
 
+def mujoco_rate(a):
+    """MuJoCo rollouts per second (admlib.simulate.mjengine) on the one task, and the
+    whole MuJoCo set's time estimated from a sample of every cell: 18 tasks × the
+    admittance kinds × 2 frames, ``--mj-sample`` starts each (lowered 0.2 W above the
+    fixed part), scaled to ``--mj-set-starts`` starts per cell and 5 admittances on
+    ``--set-workers`` cores."""
+    from bench_mjengine import lowered_starts
+
+    from admlib.simulate.admittances import KINDS
+    from admlib.simulate.mjengine import simulate_mujoco
+    task = make_task(a.shape, a.ar, a.mu)
+    A = admittance(task, a.admittance)
+    q = lowered_starts(task, a.mj_starts, np.random.default_rng(a.seed))
+    for frame in ("tool", "world"):
+        r = simulate_mujoco(task, A, q, nominal_frame=frame)
+        print(f"MuJoCo {a.shape} AR {a.ar:g} μ {a.mu:g}, {a.admittance}, {frame} frame: "
+              f"{len(q)} rollouts in {r.wall_s:.2f} s = {len(q) / r.wall_s:.1f} rollouts/s "
+              f"({r.steps.mean():.0f} steps/path, {r.wall_s / r.steps.sum() * 1e6:.0f} µs/step); "
+              f"{r.counts()}", flush=True)
+    if a.mj_sample <= 0:
+        return
+    cpu, n = 0.0, 0
+    for spec in mc_specs(starts=1):
+        if spec.admittance not in KINDS:
+            continue
+        t = spec.task()
+        Ak = admittance(t, spec.admittance)
+        qs = lowered_starts(t, a.mj_sample, np.random.default_rng(a.seed))
+        for frame in ("tool", "world"):
+            t0 = time.process_time()
+            simulate_mujoco(t, Ak, qs, nominal_frame=frame)
+            cpu += time.process_time() - t0
+            n += len(qs)
+    per = cpu / n
+    total = per * 18 * 5 * 2 * a.mj_set_starts
+    print(f"MuJoCo set estimate: {n} sampled rollouts, {per * 1e3:.1f} CPU-ms each; "
+          f"18 tasks × 5 admittances × 2 frames × {a.mj_set_starts} starts = "
+          f"{total / 60:.1f} CPU-min, {total / 60 / a.set_workers:.1f} min on "
+          f"{a.set_workers} cores (target < 20 min)")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--shape", default="rect")
@@ -89,8 +130,13 @@ def main():
     ap.add_argument("--set-starts", type=int, default=1000)
     ap.add_argument("--data-dir", default=str(DATA_DIR), help="where the run records are")
     ap.add_argument("--no-set", action="store_true", help="skip the whole-set timing")
+    ap.add_argument("--mj-starts", type=int, default=100, help="MuJoCo rollouts timed (0: none)")
+    ap.add_argument("--mj-sample", type=int, default=5, help="starts per cell of the MuJoCo set estimate")
+    ap.add_argument("--mj-set-starts", type=int, default=200)
     a = ap.parse_args()
     one_task(a)
+    if a.mj_starts > 0:
+        mujoco_rate(a)
     if not a.no_set:
         whole_set(a)
 

@@ -106,3 +106,14 @@ def test_bad_inputs_name_the_value():
         simulate_mujoco(task, np.eye(3), [[0.3, 1.0, 0.0]])
     with pytest.raises(ValueError, match="dt must be"):
         simulate_mujoco(task, np.eye(3), [q], dt=0.0)
+
+
+def test_friction_A_on_rect_ar2_wedges_at_two_contacts():
+    """The friction-selected A (eigenvalues 6e-6 … 1) tips the peg into both chamfers,
+    where it comes to rest held by two contacts (docs/theory.md §16.4)."""
+    task = rect_task(2, 0.3)
+    q = _start(task, 1.585, 0.05)
+    r = simulate_mujoco(task, _friction_A(), [q])
+    assert r.outcomes == ["jammed"] and r.reason == ["two contacts at rest"]
+    assert r.states[0][-1] == "fixed0 fixed1"
+    assert 0.3 < abs(r.q_final[0, 2]) < math.pi / 4

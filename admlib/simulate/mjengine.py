@@ -16,37 +16,55 @@ travel (the nominal speed is 1), as in docs/theory.md §1.
   Hertel–Mehlhorn merging), each extruded the same way; their union is the fixed part
   exactly (``tests/test_mjengine.py`` checks it with shapely).
 - **The wrist** is a damper between the peg and a carrier moving at t0: the body
-  wrench −A⁻¹(t − t0) at the body origin, with t = (v_x, v_y, ω) the body twist.  With
+  wrench −A⁻¹(t − t0_B) at the body origin, with t = (v_x, v_y, ω) the body twist.  With
   A = U·diag(λ)·Uᵀ it is three actuators on a site at the body origin, actuator k with
   gear u_k (a body-frame wrench direction), gain and velocity bias 1/λ_k and control
   u_k·t0_B.  Their sum is exactly −A⁻¹(t − t0_B), in the body frame, at every pose.
+- **Approach frames.**  ``tool``: t0_B = (0, −1, 0), constant controls, the fixed part
+  at rest.  ``world`` (t0_W = (0, −1, 0), so t0_B = (R(θ)ᵀ·(0, −1), 0)): the simulation
+  runs in the carrier's frame, which translates at t0_W without turning, so the carrier
+  is at rest there, the controls are 0 and the fixed part rises at unit speed (a body on
+  a world-y slide of mass ``hole_mass`` = 1e12, whose speed changes by < 1e-9 over a
+  path; ``Rollouts.hole_dv`` records it).  Poses are reported in the fixed part's frame,
+  the world frame of docs/theory.md §1.
 - **Mass-shaped step.**  MuJoCo's ``discrete`` integrator solves contacts in the
   effective metric M̂ = M + h·D, where D = Jᵀ·A⁻¹·J is the damper's velocity derivative
-  (J: joint rates → body twist).  The peg's own mass and inertia are
-  ``Settings.mass`` (1e-9), so M̂ = h·A⁻¹ to one part in 10⁶ or better, and one step gives
-  t = t0 + A·w with w the contact wrench MuJoCo's solver finds: the control law of
+  (J: joint rates → body twist).  The peg's own mass and inertia are ``mass`` = 1e-9,
+  so M̂ = h·A⁻¹ to one part in 10⁶ (h = 0.01, λ_max ≈ 1), and one step gives
+  t = t0_B + A·w with w the contact wrench MuJoCo's solver finds: the control law of
   docs/theory.md §5, memoryless, stable at any step for any SPD A (the friction-selected
-  A on rect AR 2, eigenvalues 6e-6 … 1, included).  A small uniform mass with an explicit
-  damper needs h ≲ 2·m·λ_min, about 1e-6 there.
-- **Contacts**: Coulomb friction μ' on elliptic cones, the Newton solver at tolerance
-  1e-12, ``solref`` (``Settings.timeconst``, damping ratio 1), ``solimp``
-  (``Settings.dmin``, ``Settings.dmax``, width 1e-3), margin 0 and ``impratio``
-  (friction-to-normal stiffness).  ``noslip`` post-processing is *not* used: under the
-  ``discrete`` integrator it builds the Delassus operator from the backbone mass factor
-  alone, without the actuator metric, i.e. from the 1e-9 mass, which would be wrong.
-  Measured penetrations and the sensitivity of rates to these settings: see
-  docs/theory.md §16.4 and ``benchmarks/bench_mjengine.py``.
+  A on rect AR 2, eigenvalues 6e-6 … 1, included).  The alternatives were measured: an
+  explicit damper on a small uniform mass needs h ≲ 2·m·λ_min (1e-6 there); the
+  ``Euler``/``implicitfast`` integrators treat the damper implicitly only after the
+  contact solve, so contact forces are computed against the bare 1e-9 mass.
+- **Contacts**: Coulomb friction μ' on elliptic cones (``condim`` 3), the Newton solver
+  at tolerance 1e-12, ``solref`` (``timeconst_steps``·h, damping ratio 1), ``solimp``
+  (``dmin``, ``dmax``, width 1e-3), margin 0, ``multiccd`` (several points for flush
+  faces), ``refsafe`` off.  Defaults h = 0.01, τ = 5h, d = 0.5.  MuJoCo's contact model is
+  a convex relaxation of Coulomb friction: a sliding contact separates at the normal
+  speed μ·|v_t| for one step.  With hard rows (d → 1, τ = 2h) the peg then leaves the
+  surface every second to fourth step and meets it again, the friction acts only on the
+  contact steps, and peak forces come out 20–40 times the quasi-static ones; the
+  default is the setting whose results change least when h is halved (docs/theory.md
+  §16.4 has the table, ``benchmarks/bench_mjengine.py`` prints it).  ``noslip`` is not
+  used: under ``discrete`` it builds the Delassus operator from the backbone mass
+  alone, without the actuator metric, i.e. from the 1e-9 mass.
 
 **Outcomes** (the vocabulary of :data:`admlib.simulate.core.OUTCOMES`), checked every
 step in this order: ``assembled`` (y ≤ y_s, docs/theory.md §3); ``out_of_bounds`` (|θ|
 beyond ``oob_theta`` = 45° or |x_T| beyond ``oob_x`` = the chamfer half-width b, as in
-core); ``jammed`` (in contact and the body twist below ``rest_speed`` for ``rest_window``
-time units; reason ``two contacts at rest`` or ``one contact at rest``, by the number of
-geom pairs carrying force); ``stalled`` (√e fell by less than ``stall_drop`` over
-``stall_window``, as in core; reason ``pivot`` if one contact is then sticking, else
-``no progress``); ``step_limit`` (``max_time``).  φ of a contact is its normal force (the
-sum over the points of one geom pair, which a convex pair has one connected patch of),
-in the units of t = t0 + A·W·φ with admlib's A (a11 = 1), as core reports it.
+core); a stop, either the peg in contact with its body twist below ``rest_speed`` for
+``rest_window`` time units, or √e falling by less than ``stall_drop`` over
+``stall_window`` (core's stall rule).  A stop is ``jammed`` by its cause, read from the
+contacts then carrying force: ``two contacts at rest`` (wedged or jammed),
+``one contact sticking (pivot)`` (one contact slipping slower than ``pivot_slip``) or
+``one contact at rest``; a stall without such contacts is ``stalled`` (``no progress``);
+``step_limit`` (``max_time``).  Times are in nominal-travel units from
+the start; ``first_contact`` is the first step carrying a contact force.  φ of a contact
+is its normal force (the sum over the points of one geom pair, which a convex pair has
+one connected patch of) averaged over ``phi_window`` = 0.1 (ten steps, which spans the
+relaxation's separations), in the units of t = t0 + A·W·φ with admlib's A (a11 = 1), as
+core reports it; ``phi_max`` is its peak over the path and the pieces.
 
 >>> from admlib.geometry import rect_task
 >>> r = simulate_mujoco(rect_task(2, 0.3), np.eye(3), [[0.2, 3.0, 0.03]])
@@ -204,11 +222,18 @@ class _Paths:
         code = np.array([ASSEMBLED, OUT_OF_BOUNDS, JAMMED, STALLED, STEP_LIMIT])[np.argmin(first, 0)]
         out = np.where(end < K, code, -1)
         why = [""] * B
-        for j in np.nonzero(out == JAMMED)[0]:
-            why[j] = "two contacts at rest" if nload[j, end[j]] >= 2 else "one contact at rest"
-        for j in np.nonzero(out == STALLED)[0]:
-            one = nload[j, end[j]] == 1 and kin["slip"][j, end[j]] < st.rest_speed
-            why[j] = "pivot" if one else "no progress"
+        for j in np.nonzero((out == JAMMED) | (out == STALLED))[0]:
+            # a stop without progress is a jam when contacts hold the peg (MuJoCo's
+            # regularised friction leaves a creep of ~1e-4 there, so rest is not exact)
+            c, e = nload[j, end[j]], end[j]
+            if c >= 2:
+                out[j], why[j] = JAMMED, "two contacts at rest"
+            elif c == 1 and kin["slip"][j, e] < st.pivot_slip:
+                out[j], why[j] = JAMMED, "one contact sticking (pivot)"
+            elif out[j] == JAMMED:
+                why[j] = "one contact at rest"
+            else:
+                why[j] = "no progress"
         self.rest[rows] = run[:, -1]
         self.win_e[rows] = win
         return end, out, why

@@ -33,11 +33,12 @@ class MjSettings:
     mass: float = 1e-9          # the peg's own mass and rotational inertia (M = mass·I)
     hole_mass: float = 1e12     # the fixed part's mass on its slide (at rest, or the carrier frame)
     chunk: int = 100            # steps per C rollout call between the stopping checks
-    timeconst_steps: float = 5.0  # solref[0] = timeconst_steps·dt (if stiffness = 0)
+    timeconst_steps: float = 2.0  # solref[0] = timeconst_steps·dt (if stiffness = 0)
+    dampratio: float = 2.5      # solref[1]
     stiffness: float = 0.0      # > 0: solref = (−stiffness, −damping), direct aref = −b·v − k·r
     damping: float = 0.0
-    dmin: float = 0.5           # solimp[0]: impedance at zero penetration
-    dmax: float = 0.5           # solimp[1]: impedance at ≥ 1e-3 penetration
+    dmin: float = 0.9           # solimp[0]: impedance at zero penetration
+    dmax: float = 0.9           # solimp[1]: impedance at ≥ 1e-3 penetration
     impratio: float = 10.0      # friction-to-normal impedance ratio (elliptic cones)
     margin: float = 0.0
     half_z: float = 0.25        # half-thickness of the extruded prisms
@@ -47,6 +48,7 @@ class MjSettings:
     stall_drop: float = 1e-4
     rest_speed: float = 1e-3    # |t| (nominal speeds) below which the peg is at rest
     rest_window: float = 0.5
+    pivot_slip: float = 1e-2    # contact slip (nominal speeds) below which a stall is a pivot
     oob_theta: float = math.pi / 4
     oob_x: float | None = None  # None: the task's chamfer half-width b
     record: bool = False
@@ -142,7 +144,7 @@ def build_mjcf(task: Task, A, mu: float, st: MjSettings) -> str:
     hz = st.half_z
     assets = [_mesh("peg", task.peg, hz)] + [_mesh(f"fixed{k}", p, hz) for k, p in enumerate(pieces)]
     solref = (f"{-st.stiffness:.17g} {-st.damping:.17g}" if st.stiffness > 0
-              else f"{st.timeconst_steps * st.dt:.17g} 1")
+              else f"{st.timeconst_steps * st.dt:.17g} {st.dampratio:.17g}")
     contact = (f'solref="{solref}" solimp="{st.dmin:.17g} {st.dmax:.17g} 0.001 0.5 2" '
                f'margin="{st.margin:.17g}" friction="{mu:.17g} 0 0" condim="3"')
     fixed = "".join(f'<geom name="fixed{k}" type="mesh" mesh="fixed{k}" contype="2" conaffinity="1" '

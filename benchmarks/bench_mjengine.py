@@ -1,0 +1,127 @@
+"""Benchmark and measurement: the MuJoCo engine's contact settings, step halving and
+start-by-start agreement with the quasi-static simulator (docs/theory.md §16.4).
+
+Run: ``.venv/bin/python benchmarks/bench_mjengine.py [--starts 50] [--part settings|compare|all]``.
+
+- **settings**: for rect AR 6 μ 0.3 and rect AR 2 μ 0.3 under the identity, velocity and
+  friction A (tool frame), the outcome counts with 95 % Wilson intervals, the median time
+  from first contact, the median peak φ, the largest penetration MuJoCo reported and
+  the largest depth of the recorded poses by :func:`admlib.geometry.penetration_depth`
+  (independent of MuJoCo), for the default settings, the step and the peg's mass halved,
+  harder and softer contacts.
+- **compare**: start by start against :func:`admlib.simulate.simulate` (tool frame) on
+  the same starts; lists every start whose outcome differs.
+
+Starts: x_T and θ uniform over the bounds (seeded), the peg's lowest point 0.2 W above
+the fixed part's top.
+"""
+import argparse
+import math
+import os
+import sys
+from collections import Counter
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from admlib.geometry import make_task, peg_world, rot2  # noqa: E402
+from admlib.simulate import simulate  # noqa: E402
+from admlib.simulate.admittances import admittance  # noqa: E402
+from admlib.simulate.core import OUTCOMES  # noqa: E402
+from admlib.simulate.mjengine import simulate_mujoco  # noqa: E402
+
+SETTINGS = {
+    "default": {},
+    "dt/2, mass/2": dict(dt=0.005, mass=5e-10),
+    "dt/4": dict(dt=0.0025),
+    "hard (d 0.99-0.9999, τ 2 steps)": dict(dmin=0.99, dmax=0.9999, timeconst_steps=2.0),
+    "d 0.9": dict(dmin=0.9, dmax=0.9),
+    "d 0.3": dict(dmin=0.3, dmax=0.3),
+    "τ 10 steps": dict(timeconst_steps=10.0),
+}
+
+
+def lowered_starts(task, n, rng, gap=0.2):
+    """x_T, θ uniform over the bounds; the lowest peg point gap above the fixed part."""
+    b = task.bounds
+    xT, th = rng.uniform(*b.x_tip, n), rng.uniform(*b.theta, n)
+    q = np.stack([xT, np.zeros(n), th], 1)
+    q[:, :2] -= np.einsum("kij,j->ki", rot2(th), np.asarray(task.tip))
+    q[:, 1] += task.fixed[:, 1].max() + gap - peg_world(task, q)[..., 1].min(-1)
+    return q
+
+
+def wilson(k, n, z=1.96):
+    p = k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return c - h, c + h
+
+
+def line(r):
+    n = len(r)
+    c = r.counts()
+    lo, hi = wilson(c["assembled"], n)
+    asm = r.outcome == 0
+    tfc = np.nanmedian(r.time_from_contact[asm]) if asm.any() else math.nan
+    return (f"assembled {c['assembled']:3d}/{n} [{lo:.2f}, {hi:.2f}]  jammed {c['jammed']:3d}  "
+            f"stalled {c['stalled']:3d}  oob {c['out_of_bounds']:3d}  t_contact {tfc:6.2f}  "
+            f"φ {np.median(r.phi_max):8.3f}")
+
+
+def settings_part(a):
+    for shape, ar, mu in (("rect", 6, 0.3), ("rect", 2, 0.3)):
+        task = make_task(shape, ar, mu)
+        q = lowered_starts(task, a.starts, np.random.default_rng(a.seed))
+        for kind in ("identity", "velocity", "friction"):
+            A = admittance(task, kind)
+            print(f"{shape} AR {ar} μ {mu} {kind} (tool), {a.starts} starts", flush=True)
+            for name, kw in SETTINGS.items():
+                r = simulate_mujoco(task, A, q, **kw)
+                print(f"  {name:<33} {line(r)}  pen {r.penetration.max():.4f} W  "
+                      f"{r.wall_s / len(q) * 1e3:5.0f} ms/rollout", flush=True)
+
+
+def compare_part(a):
+    for shape, ar, mu, kind in (("rect", 6, 0.3, "identity"), ("rect", 6, 0.3, "velocity"),
+                                ("rect", 2, 0.3, "friction"), ("rect", 6, 0.7, "identity")):
+        task = make_task(shape, ar, mu)
+        A = admittance(task, kind)
+        q = lowered_starts(task, a.starts, np.random.default_rng(a.seed))
+        rm = simulate_mujoco(task, A, q)
+        rq = simulate(task, A, q)
+        same = rm.outcome == rq.outcome
+        both = (rm.outcome == 0) & (rq.outcome == 0)
+        print(f"{shape} AR {ar} μ {mu} {kind} (tool), {len(q)} starts: same outcome {same.sum()}"
+              f"/{len(q)}; MuJoCo {rm.counts()}; quasi-static {rq.counts()}")
+        if both.any():
+            dt = rm.time_from_contact[both] - rq.time_from_contact[both]
+            rphi = rm.phi_max[both] / rq.phi_max[both]
+            print(f"  both assembled {both.sum()}: time from contact MuJoCo − quasi-static median "
+                  f"{np.median(dt):+.3f} (IQR {np.percentile(dt, 25):+.3f} … "
+                  f"{np.percentile(dt, 75):+.3f}); peak φ ratio median {np.median(rphi):.3f}")
+        for k in np.nonzero(~same)[0]:
+            print(f"  start {k} q0 {np.round(q[k], 3).tolist()}: MuJoCo {OUTCOMES[rm.outcome[k]]}"
+                  f" ({rm.reason[k] or '-'}, q {np.round(rm.q_final[k], 3).tolist()}, last "
+                  f"{rm.states[k][-1]}); quasi-static {OUTCOMES[rq.outcome[k]]} "
+                  f"({rq.reason[k] or '-'}, q {np.round(rq.q_final[k], 3).tolist()}, last "
+                  f"{rq.states[k][-1]})")
+        print("  MuJoCo reasons", dict(Counter(rm.reason)), flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--starts", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--part", choices=("settings", "compare", "all"), default="all")
+    a = ap.parse_args()
+    if a.part in ("compare", "all"):
+        compare_part(a)
+    if a.part in ("settings", "all"):
+        settings_part(a)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
