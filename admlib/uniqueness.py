@@ -181,8 +181,8 @@ def cone_distance(x, E) -> np.ndarray:
         M = np.stack([E[:, m] for m in trio], -1)                  # (K, 3, 3)
         dm = np.linalg.det(M)
         good = np.abs(dm) > 1e-12 * np.prod(np.linalg.norm(M, axis=1), -1)
-        Ms = np.where(good[:, None, None], M, np.eye(3))
-        lam = np.linalg.solve(Ms[None], x[..., None])[..., 0]      # (C, K, 3)
+        Mi = np.linalg.inv(np.where(good[:, None, None], M, np.eye(3)))
+        lam = np.einsum("kij,ckj->cki", Mi, x)                     # (C, K, 3)
         inside |= good & np.all(lam >= 0, -1)
     d_out = np.sqrt(np.maximum(d2, 0.0))
     return np.where(inside, -np.minimum(d_in, nx), d_out)
@@ -204,10 +204,13 @@ def rest_margin(A, wn, wt, nc, t0_B, mu) -> np.ndarray:
     0.0
     """
     A, wn, wt, nc, t0, mu = broadcast_contacts(A, wn, wt, nc, t0_B, mu)
-    F = np.einsum("cij,kj->cki", np.linalg.inv(A), t0)
-    x = -F / np.maximum(np.linalg.norm(F, axis=-1, keepdims=True), 1e-300)
-    d = cone_distance(x, cone_generators(wn, wt, nc, mu))
-    return np.where(nc == 2, d, np.inf)
+    out = np.full((A.shape[0], len(nc)), np.inf)
+    two = np.nonzero(nc == 2)[0]
+    if len(two):
+        F = np.einsum("cij,kj->cki", np.linalg.inv(A), t0[two])
+        x = -F / np.maximum(np.linalg.norm(F, axis=-1, keepdims=True), 1e-300)
+        out[:, two] = cone_distance(x, cone_generators(wn[two], wt[two], 2, mu[two]))
+    return out
 
 
 def pivot_margin(A, wn, wt, nc, t0_B, mu) -> np.ndarray:

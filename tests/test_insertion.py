@@ -14,7 +14,7 @@ from admlib.configs import ConfigSet
 from admlib.contact import analyse, certification_grid
 from admlib.force import (contact_forces, force_margin, force_newtons, held_force_margin,
                           physical_admittance)
-from admlib.geometry import Bounds, Task
+from admlib.geometry import Bounds, Task, rect_task
 from admlib.motion import (MODE_JAM, MODE_ONE, MODE_STICK_ONE, MODE_STICK_TWO, contact_wrenches,
                            resolve_coulomb)
 from admlib.records import read_record
@@ -343,3 +343,56 @@ def test_bad_friction_is_named():
     wn, wt = contact_wrenches([[[0.0, 0.0]]], [[[0.0, 1.0]]])
     with pytest.raises(ValueError, match="friction"):
         rest_margin(np.eye(3), wn, wt, [1], [0.0, -1.0, 0.0], -0.1)
+
+
+# ---------------------------------------------------------------------------
+# the insertion selection (docs/theory.md §17.7)
+# ---------------------------------------------------------------------------
+def test_insertion_constraints_flag_the_velocity_record_on_wide_tilt(wide_grid):
+    """On the wide-θ grid of rect AR 2 μ 0.3, the velocity-selected A violates the
+    uniqueness constraint (it can rest or pivot: issue 17's jams), in each frame."""
+    from admlib.selection.insertion import InsertionProblem, evaluate_insertion
+    from admlib.screws import params_from_admittance
+    task, g = wide_grid
+    _, Av = _record("velocity")
+    an = analyse(task)
+    for frame in ("tool", "world"):
+        prob = InsertionProblem(task, an.constraint, an.velocity, (frame,))
+        ev = evaluate_insertion(params_from_admittance(Av)[None], prob, g)
+        assert ev.violation[0] > 0
+        assert ev.margins["uniqueness"].min() < -0.01
+
+
+def test_insertion_selection_is_infeasible_with_named_force_violations():
+    """A force bound below what any admittance can meet at a pressed chamfer contact:
+    the record says infeasible and names the binding configurations and their kind."""
+    from admlib.selection.insertion import select_insertion
+    task = rect_task(6, 0.3)
+    an = analyse(task)
+    grid = an.constraint
+    sel = select_insertion(task, frames=("tool",), phi_max=1e-3, size=8, maxiter=2,
+                           rounds=0, grid=grid)
+    assert sel.status == "infeasible"
+    assert sel.binding and all(b["kind"] in ("reduction", "uniqueness", "force")
+                               for b in sel.binding)
+    assert any(b["kind"] == "force" for b in sel.binding)
+    assert set(b["state"] for b in sel.binding) <= set(s.id for s in an.states)
+
+
+def test_insertion_selection_finds_a_feasible_admittance_from_known_seeds():
+    from admlib.selection.insertion import select_insertion
+    f = glob.glob("data/runs/rect/friction/rect-ar06.00-mu0.30-*.json")[0]
+    rec = read_record(f)
+    task = Task.from_json(rec["task"])
+    an = analyse(task)
+    sel = select_insertion(task, frames=("tool", "world"), size=8, maxiter=3, rounds=0,
+                           grid=an.constraint,
+                           extra_seeds=np.array([rec["result"]["admittance"]]))
+    assert sel.status == "optimal", sel.binding
+    # no worse than the seed it was given, in the same objective
+    from admlib.selection.insertion import InsertionProblem, evaluate_insertion
+    from admlib.screws import params_from_admittance
+    prob = InsertionProblem(task, an.constraint, an.velocity, ("tool", "world"))
+    seed_ev = evaluate_insertion(params_from_admittance(np.array(rec["result"]["admittance"]))[None],
+                                 prob)
+    assert seed_ev.feasible[0] and sel.vm_worst <= seed_ev.worst[0] + 1e-12

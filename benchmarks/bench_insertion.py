@@ -1,0 +1,81 @@
+"""A first `insertion` selection (docs/theory.md §17.7) on rect AR 6 and AR 2 at μ 0.3, for
+the tool approach, the world approach and both: feasibility, the worst Vm beside the
+velocity optimum of the run record, the least margins on the certification grid, and
+the time of each phase (states, seeds, search, grid check).
+
+    PYTHONPATH=$PWD python benchmarks/bench_insertion.py [--phi-max 5] [--ar 6 2]
+
+Prints figures only; nothing is asserted.  One core: run it under ``nice``.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import time
+
+import numpy as np
+
+from admlib.geometry import Task
+from admlib.paths import DATA_DIR
+from admlib.records import read_record
+from admlib.selection.insertion import InsertionProblem, evaluate_insertion, select_insertion
+from admlib.contact import analyse, certification_grid
+from admlib.screws import params_from_admittance
+
+
+def _record(objective, ar, mu):
+    f = glob.glob(str(DATA_DIR / f"runs/rect/{objective}/rect-ar{ar:05.2f}-mu{mu:.2f}-*.json"))
+    return read_record(f[0])
+
+
+def _known(task, recs, frames, phi_max):
+    """Each record's A under the insertion constraints: feasible on the extremals and
+    grid violations, and its worst Vm over the frames."""
+    an = analyse(task)
+    prob = InsertionProblem(task, an.constraint, an.velocity, frames, phi_max)
+    grid = certification_grid(task, an.states)
+    P = np.array([params_from_admittance(np.array(r["result"]["admittance"])) for r in recs])
+    ev, eg = evaluate_insertion(P, prob), evaluate_insertion(P, prob, grid)
+    return [(r["objective"], bool(ev.feasible[i]), float(eg.violation[i]), float(ev.worst[i]))
+            for i, r in enumerate(recs)]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ar", type=float, nargs="+", default=[6.0, 2.0])
+    ap.add_argument("--mu", type=float, default=0.3)
+    ap.add_argument("--phi-max", type=float, default=None)
+    ap.add_argument("--frames", nargs="+", default=["tool", "world", "tool+world"])
+    ap.add_argument("--seed", type=int, default=1)
+    a = ap.parse_args(argv)
+    for ar in a.ar:
+        vel, fri = _record("velocity", ar, a.mu), _record("friction", ar, a.mu)
+        task = Task.from_json(vel["task"])
+        seeds = np.array([vel["result"]["admittance"], fri["result"]["admittance"]])
+        print(f"rect AR {ar:g} μ {a.mu:g}: velocity optimum (record, tool frame) "
+              f"worst Vm {vel['result']['vm_worst']:.4f}; friction A {fri['result']['vm_worst']:.4f}"
+              f"; phi_max {a.phi_max}")
+        for fr in a.frames:
+            frames = tuple(fr.split("+"))
+            for name, feas, gviol, worst in _known(task, [vel, fri], frames, a.phi_max):
+                print(f"  [{fr}] record {name} A: extremals feasible {feas}, grid violation "
+                      f"{gviol:.3g}, worst Vm {worst:.4f}")
+            t = time.perf_counter()
+            sel = select_insertion(task, frames=frames, phi_max=a.phi_max, seed=a.seed,
+                                   extra_seeds=seeds)
+            wall = time.perf_counter() - t
+            ph = ", ".join(f"{k} {v:.1f} s" for k, v in sel.timings.items())
+            print(f"  [{fr}] insertion: {sel.status}, worst Vm {sel.vm_worst:.4f} "
+                  f"(by frame {', '.join(f'{k} {v:.4f}' for k, v in sel.vm_by_frame.items())}), "
+                  f"price {sel.vm_worst - vel['result']['vm_worst']:+.4f} over the velocity optimum")
+            print("      least grid margins: "
+                  + ", ".join(f"{k} {v:.4g}" for k, v in sel.margins.items())
+                  + f"; grid violations {sel.grid_violations}; rounds {len(sel.rounds)}")
+            print(f"      time {wall:.1f} s ({ph}); {sel.evaluations} candidates evaluated")
+            print(f"      A = {np.round(sel.admittance, 4).tolist()}")
+            for b in sel.binding[:4]:
+                print(f"      binding: {b}")
+
+
+if __name__ == "__main__":
+    main()
