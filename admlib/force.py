@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .motion import resolve_coulomb, resolve_motion
+from .tolerances import TIE
 from .uniqueness import broadcast_contacts
 
 __all__ = ["held_force_margin", "contact_forces", "force_margin", "force_newtons",
@@ -45,9 +46,9 @@ def held_force_margin(A, wn, wt, t0_B, mu, *, phi_max: float) -> np.ndarray:
     configuration.  With n0 = w_n·t0 < 0, the friction sign s = −sign(w_t·t0) and
     w = w_n + μ'·s·w_t, the held force is φ = −n0 / (w_n·A·w), so for a positive
     denominator φ ≤ φ_max ⟺ g = w_n·A·w + n0/φ_max ≥ 0.  A non-positive denominator (no
-    valid held motion) gives g < 0 too.  At a tie (w_t·t0 = 0) the smaller g of the two
-    signs; an unloaded contact (n0 ≥ 0, φ = 0) gives +inf.  Units: those of A with
-    a11 = 1.  Returns (C, K)."""
+    valid held motion) gives g < 0 too.  At a tie (|w_t·t0| ≤ tolerances.TIE, as in
+    :mod:`admlib.motion`) the smaller g of the two signs; an unloaded contact (n0 ≥ 0,
+    φ = 0) gives +inf.  Units: those of A with a11 = 1.  Returns (C, K)."""
     phi_max = _check_bound(phi_max)
     A, wn, wt, _, t0, mu = broadcast_contacts(A, wn, wt, 1, t0_B, mu)
     w1, v1, m = wn[:, 0], wt[:, 0], mu[:, 0]
@@ -58,7 +59,7 @@ def held_force_margin(A, wn, wt, t0_B, mu, *, phi_max: float) -> np.ndarray:
     H = np.einsum("cka,ka->ck", Aw, v1)                      # w_n·A·w_t
     s = np.where(d0 > 0, -1.0, 1.0)
     g = G + m * s * H + n0 / phi_max
-    tie = (np.abs(d0) <= 1e-12) & (m > 0)
+    tie = (np.abs(d0) <= TIE) & (m > 0)
     g = np.where(tie, np.minimum(g, G - m * s * H + n0 / phi_max), g)
     return np.where(n0 >= 0, np.inf, g)
 

@@ -33,14 +33,15 @@ from itertools import combinations
 import numpy as np
 
 from .geometry import rot2
+from .tolerances import PARALLEL
 
 __all__ = ["FRAMES", "nominal_twists", "broadcast_contacts", "applied_wrench", "cone_generators", "cone_distance",
-           "rest_margin", "pivot_margin", "uniqueness_margins", "PARALLEL_TOL"]
+           "rest_margin", "pivot_margin", "uniqueness_margins"]
 
 FRAMES = ("tool", "world")
-# Two cone generators whose unit cross product is below this are parallel (no facet, no
-# pair projection): it separates a duplicated generator (μ' = 0) from a genuine face.
-PARALLEL_TOL = 1e-12
+# Cone generators are parallel (no facet, no pair projection: a duplicated generator at
+# μ' = 0) or coplanar (no triple) when their normalised cross product or determinant is
+# below tolerances.PARALLEL; a generator within PARALLEL of a plane is on it.
 
 
 def nominal_twists(q, frame: str, t0_tool=(0.0, -1.0, 0.0)) -> np.ndarray:
@@ -161,7 +162,7 @@ def cone_distance(x, E) -> np.ndarray:
         h = np.cross(a, b)
         nh = np.linalg.norm(h, axis=-1)
         scale = np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1)
-        ok = nh > PARALLEL_TOL * np.maximum(scale, 1e-300)
+        ok = nh > PARALLEL * np.maximum(scale, 1e-300)
         gaa, gab, gbb = (a * a).sum(-1), (a * b).sum(-1), (b * b).sum(-1)
         det = np.where(ok, gaa * gbb - gab ** 2, 1.0)
         xa, xb = np.einsum("cka,ka->ck", x, a), np.einsum("cka,ka->ck", x, b)
@@ -172,7 +173,7 @@ def cone_distance(x, E) -> np.ndarray:
         hu = h / np.where(ok, nh, 1.0)[:, None]
         others = [m for m in range(G) if m not in (j, k)]
         side = np.stack([np.einsum("ka,ka->k", E[:, m], hu) for m in others], -1)
-        tol = 1e-12 * np.maximum(np.linalg.norm(E[:, others], axis=-1), 1e-300)
+        tol = PARALLEL * np.maximum(np.linalg.norm(E[:, others], axis=-1), 1e-300)
         up, down = np.all(side >= -tol, -1), np.all(side <= tol, -1)
         facet = ok & (up | down) & ~(up & down)
         sgn = np.where(up, 1.0, -1.0)
@@ -180,7 +181,7 @@ def cone_distance(x, E) -> np.ndarray:
     for trio in combinations(range(G), 3):
         M = np.stack([E[:, m] for m in trio], -1)                  # (K, 3, 3)
         dm = np.linalg.det(M)
-        good = np.abs(dm) > 1e-12 * np.prod(np.linalg.norm(M, axis=1), -1)
+        good = np.abs(dm) > PARALLEL * np.prod(np.linalg.norm(M, axis=1), -1)
         Mi = np.linalg.inv(np.where(good[:, None, None], M, np.eye(3)))
         lam = np.einsum("kij,ckj->cki", Mi, x)                     # (C, K, 3)
         inside |= good & np.all(lam >= 0, -1)
