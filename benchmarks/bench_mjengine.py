@@ -35,10 +35,10 @@ SETTINGS = {
     "default": {},
     "dt/2, mass/2": dict(dt=0.005, mass=5e-10),
     "dt/4": dict(dt=0.0025),
-    "hard (d 0.99-0.9999, τ 2 steps)": dict(dmin=0.99, dmax=0.9999, timeconst_steps=2.0),
-    "d 0.9": dict(dmin=0.9, dmax=0.9),
-    "d 0.3": dict(dmin=0.3, dmax=0.3),
-    "τ 10 steps": dict(timeconst_steps=10.0),
+    "hard (d 0.99-0.9999, ζ 1)": dict(dmin=0.99, dmax=0.9999, dampratio=1.0),
+    "d 0.99": dict(dmin=0.99, dmax=0.99),
+    "soft (d 0.5, τ 5h, ζ 1)": dict(dmin=0.5, dmax=0.5, timeconst_steps=5.0, dampratio=1.0),
+    "impratio 1": dict(impratio=1.0),
 }
 
 
