@@ -33,7 +33,7 @@ runs: $(STAMP)
 	$(VPY) -m admlib runs
 
 rollouts: $(STAMP)
-	$(VPY) -m admlib rollouts $(if $(WORKERS),--workers $(WORKERS),)
+	$(VPY) -m admlib rollouts $(if $(WORKERS),--workers $(WORKERS),) $(ROLLOUT_ARGS)
 
 bench: $(STAMP)
 	@set -e; for f in benchmarks/bench_*.py; do \

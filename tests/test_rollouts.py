@@ -215,10 +215,12 @@ def test_rollouts_command(tmp_path, capsys):
     args = ["rollouts", "--shape", "tri", "--ar", "6", "--mu", "0.3", "--admittance",
             "identity", "--starts", "5", "--workers", "1", "--data-dir", str(tmp_path)]
     assert main(args) == 0
-    assert "1 done" in capsys.readouterr().err
-    assert M.rollout_path(M.RolloutSpec("tri", 6.0, 0.3, "identity", 5), tmp_path).exists()
+    assert "2 done" in capsys.readouterr().err                  # both nominal frames
+    for frame in ("tool", "world"):
+        assert M.rollout_path(M.RolloutSpec("tri", 6.0, 0.3, "identity", 5, frame=frame),
+                              tmp_path).exists()
     assert main(args) == 0
-    assert "1 cached" in capsys.readouterr().err
+    assert "2 cached" in capsys.readouterr().err
     assert main(args[:-2] + ["--admittance", "stiff", "--data-dir", str(tmp_path)]) == 2
 
 
@@ -237,3 +239,66 @@ def test_a_dask_cluster_gives_the_same_files_as_a_local_executor(tmp_path):
         assert _body(a) == _body(b)
     assert ((tmp_path / "local" / "rollouts" / "summary.csv").read_text()
             == (tmp_path / "dask" / "rollouts" / "summary.csv").read_text())
+
+
+def test_a_file_of_another_simulator_version_is_recomputed(tmp_path, monkeypatch):
+    specs = _specs(starts=4, kinds=("identity",))
+    assert _run(specs, tmp_path)["done"] == 1
+    p = M.rollout_path(specs[0], tmp_path)
+    assert M.read_doc(p)["simulator"]["version"] == M.SIM_VERSION
+    logs = []
+    assert _run(specs, tmp_path, logs)["cached"] == 1 and not logs
+    monkeypatch.setattr(M, "SIM_VERSION", M.SIM_VERSION + 1)     # the physics changed
+    c = _run(specs, tmp_path, logs)
+    assert c["done"] == 1 and any("stale" in m and "version" in m for m in logs), logs
+    assert M.read_doc(p)["simulator"]["version"] == M.SIM_VERSION
+
+
+def test_the_blas_thread_variables_are_restored(tmp_path, monkeypatch):
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "3")
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    c = M.run_rollouts(_specs(starts=2, kinds=("identity",)), tmp_path, workers=1,
+                       progress=False, log=lambda m: None)
+    assert c["done"] == 1
+    import os
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "3" and "OMP_NUM_THREADS" not in os.environ
+
+
+def test_summary_reports_frames_engine_jam_causes_and_ambiguity(tmp_path):
+    specs = M.mc_specs(("rect",), (6.0,), (0.7,), ("identity",), starts=8, frames=M.FRAMES)
+    _run(specs, tmp_path)
+    rows = M.read_summary(tmp_path / "rollouts" / "summary.csv")
+    assert [(r["nominal_frame"], r["engine"], r["protocol"]) for r in rows] == [
+        ("tool", "quasistatic", "gap"), ("world", "quasistatic", "gap")]
+    for r, s in zip(rows, specs):
+        jam = [r[f"jammed_{k}"] for k in ("rest", "pivot", "no_mode", "no_progress")]
+        assert sum(jam) == r["jammed"]
+        res = simulate(s.task(), admittance(s.task(), "identity"), M.spec_starts(s),
+                       nominal_frame=s.frame)
+        assert list(res.jam_causes().values()) == jam
+        assert r["ambiguous"] == int(np.sum(res.ambiguous > 0))
+        doc = M.read_doc(M.rollout_path(s, tmp_path))
+        cols = M.columns(doc)
+        assert np.allclose(cols["theta_final"], res.q_final[:, 2], rtol=1e-5, atol=1e-9)
+        assert list(cols["branch_text"]) == res.branch_final
+
+
+def test_rcc_tuned_is_the_best_of_its_grid_on_starts_of_its_own(tmp_path, monkeypatch):
+    from admlib.simulate import tuning
+    from admlib.simulate.admittances import rcc_admittance
+    monkeypatch.setattr(tuning, "TUNE_STARTS", 4)
+    spec = M.mc_specs(("rect",), (2.0,), (0.7,), ("rcc-tuned",), starts=4)[0]
+    qt, q = M.tuning_starts(spec), M.spec_starts(spec)
+    assert len(qt) == 4 and not np.any(np.all(np.isclose(qt[:, None], q[None]), -1))
+    task = spec.task()
+    A, table = tuning.tune_rcc(task, qt, ratios=(1.0, 78.0), depths=(0.5, 1.0))
+    # the choice, recomputed: success rate, then median insertion time
+    scores = []
+    for row in table:
+        Ar = rcc_admittance(task, angular=1 / row["ratio"], depth=row["depth"] * task.length)
+        r = simulate(task, Ar, qt)
+        assert row["success_rate"] == np.mean(r.outcome == 0)
+        scores.append((-row["success_rate"], np.nanmedian(r.insertion_time)
+                       if np.isfinite(r.insertion_time).any() else np.inf))
+    b = table[min(range(len(table)), key=lambda i: scores[i])]
+    assert np.allclose(A, rcc_admittance(task, angular=1 / b["ratio"], depth=b["depth"] * task.length))

@@ -631,21 +631,22 @@ def test_certified_admittance_reduces_every_vertex_error_in_contact(shape, ar):
     assert checked > 2000
 
 
-def test_admittance_above_its_mu_max_jams_or_stalls():
+def test_admittance_above_its_mu_max_sticks_and_fails():
     task = rect_task(6.0, 0.3)
     _, rec = selected_record(task, "velocity")
     A = np.array(rec["result"]["admittance"])
     mu_max = rec["result"]["mu_max"]
     # the named start: tip over the hole's centre, tilted 3.8°, landing on the right
-    # chamfer; it assembles at the design μ and at μ_max, and sticks on the chamfer
-    # (no consistent motion) at 1.1·μ_max, all without leaving the bounds
+    # chamfer; it assembles at the design μ and at μ_max without leaving the bounds; at
+    # 1.1·μ_max its contact on the chamfer sticks (Coulomb friction, docs/theory.md
+    # §5.1) and the peg pivots about it until it tips past 45°
     start = [0.0, 8.7, 0.067]
     for mu in (0.3, mu_max):
         res = simulate(task, A, [start], mu=mu)
         assert res.outcomes == ["assembled"] and not res.left_bounds[0], (mu, res.states)
     high = simulate(task, A, [start], mu=1.1 * mu_max)
-    assert high.outcomes[0] in ("jammed", "stalled"), (mu_max, high.outcomes, high.states)
-    assert not high.left_bounds[0]
+    assert high.outcomes[0] in ("jammed", "stalled", "out_of_bounds"), (mu_max, high.outcomes)
+    assert high.states[0] == ["free", "E7-V4"] and high.branch_final == ["pivot"]
 
 
 # ----------------------------------------------------------------------------
@@ -702,3 +703,203 @@ def test_simulate_command(capsys, tmp_path):
     assert main(["simulate", "--shape", "rect", "--ar", "6", "--admittance",
                  str(tmp_path / "nope.json"), "--starts", "5"]) == 2
     assert "nope.json" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------
+# The approach (issue 16): the nominal frame and the start protocol
+# ----------------------------------------------------------------------------
+def test_world_frame_free_flight_falls_straight_down():
+    """A peg tilted by 4.5° falls along its own axis in the tool frame (drifting by
+    Δy·tan θ) and straight down in the world frame (x and θ kept), to its first contact."""
+    task = rect_task(6.0, 0.3)
+    th = math.radians(4.5)
+    q0 = np.array([-6.0 * math.sin(th), 14.0, th])          # tip at x_T = 0, 8 W above the top
+    out = {}
+    for frame in ("tool", "world"):
+        res = simulate(task, np.eye(3), [q0], record=True, nominal_frame=frame)
+        p = res.paths[0]
+        free = np.array([s == "free" for s in p["state"]])
+        k = int(np.argmin(free)) - 1                             # the last free sample
+        assert k > 0 and res.states[0][0] == "free" and len(res.states[0]) > 1
+        out[frame] = p["q"][: k + 1], res.q_first[0]
+    qw, firstw = out["world"]
+    assert np.ptp(qw[:, 0]) < 1e-12 and np.ptp(qw[:, 2]) < 1e-12 and qw[-1, 1] < q0[1] - 6
+    assert abs(firstw[0] - q0[0]) < 1e-12 and abs(firstw[2] - th) < 1e-12
+    qt, _ = out["tool"]
+    drift = (qt[:, 0] - q0[0]) / (q0[1] - qt[:, 1] + 1e-300)
+    assert np.allclose(drift[1:], math.tan(th), rtol=1e-9)     # along the axis: dx/dy = tan θ
+
+
+def test_nominal_frame_is_checked():
+    with pytest.raises(ValueError, match="nominal_frame must be one of tool, world, got 'base'"):
+        simulate(rect_task(6.0), np.eye(3), [[0.0, 9.0, 0.0]], nominal_frame="base")
+
+
+@pytest.mark.slow
+def test_no_failure_comes_from_the_start_protocol_on_the_18_tasks():
+    """Gap starts on rect, tri, stake × AR 2, 6, 12 × μ 0.3, 0.7, under every admittance
+    and in both frames: no path stops in free flight, and no failed path had its first
+    contact outside the misalignment bounds; in the world frame the first contact
+    keeps the start's x_T and θ."""
+    from admlib.geometry import bound_violation
+    from admlib.simulate.starts import draw_starts
+    bad = []
+    for shape in ("rect", "tri", "stake"):
+        for ar in (2.0, 6.0, 12.0):
+            for mu in (0.3, 0.7):
+                task = make_task(shape, ar, mu)
+                q = draw_starts(task, 6, np.random.default_rng([3, int(ar), int(10 * mu)]))
+                for kind in ("velocity", "friction", "rcc", "identity"):
+                    A = admittance(task, kind)
+                    for frame in ("tool", "world"):
+                        r = simulate(task, A, q, nominal_frame=frame)
+                        fail = r.outcome != 0
+                        touched = np.isfinite(r.first_contact)
+                        out = np.zeros(len(q), bool)
+                        out[touched] = bound_violation(task, r.q_first[touched]) > 1e-9
+                        for k in np.nonzero(fail & (~touched | out))[0]:
+                            bad.append((shape, ar, mu, kind, frame, q[k].tolist(), r.outcomes[k]))
+                        if frame == "world":
+                            T0, T1 = tip_world(task, q[touched]), tip_world(task, r.q_first[touched])
+                            assert np.allclose(T0[:, 0], T1[:, 0], atol=1e-9)
+                            assert np.allclose(q[touched, 2], r.q_first[touched, 2], atol=1e-12)
+    assert not bad, bad
+
+
+# ----------------------------------------------------------------------------
+# Coulomb sticking in the rollouts (issue 16, docs/theory.md §5.1)
+# ----------------------------------------------------------------------------
+def _stick_consistent(A, wn, wt, t0, mu):
+    """One sticking contact by hand: w_n·t = w_t·t = 0 with t = t0 + A(φ w_n + ψ w_t)."""
+    M = np.array([[wn @ A @ wn, wn @ A @ wt], [wt @ A @ wn, wt @ A @ wt]])
+    phi, psi = np.linalg.solve(M, -np.array([wn @ t0, wt @ t0]))
+    return phi > 0 and abs(psi) < mu * phi
+
+
+def test_jam_cause_rest_on_two_sticking_contacts():
+    """A peg started in Whitney's two-point contact (tilt −0.03, μ 0.3) with an A whose
+    applied wrench lies just outside the two-point side of his parallelogram: both
+    contacts stick, as resolve_coulomb finds (MODE_JAM, the only mode), and the path
+    is jammed at rest there."""
+    mu = 0.3
+    task = rect_task(6.0, mu=mu)
+    d = _diagram(task, -1, -0.03, mu)
+    V0, V1 = d["vertex"]
+    side = V1 - V0
+    nrm = np.array([-side[1], side[0]]) / np.hypot(*side)
+    nrm *= np.sign(nrm[1])                                       # into the parallelogram
+    F = _whitney_wrench(task, d["theta"], *(V0 + 0.5 * side - 1e-3 * nrm))
+    A = _applied_admittance(F)
+    cs = d["cs"]
+    m = resolve_coulomb(A[None], cs.wn, cs.wt, cs.nc, task.t0, mu)
+    assert m.mode[0, 0] == MODE_JAM and m.count[0, 0] == 1
+    q, _ = two_point_config(task, "V7-E4 E4-V3", d["theta"])
+    res = simulate(task, A, [q])
+    assert res.outcomes == ["jammed"] and res.reason == ["at rest on two sticking contacts"]
+    assert res.branch_final == ["rest"] and np.allclose(res.q_final[0], q)
+    assert res.jam_causes()["rest"] == 1 and res.ambiguous[0] == 0
+
+
+def test_jam_cause_pivot_on_one_sticking_contact():
+    """The stake's tip on the 45° chamfer under friction 1.2 > tan 45°, pushed along
+    its axis with A = I: the force through the tip needs no moment, the contact sticks
+    (ψ within μ'φ) and the pivot about it has ω = 0, so the peg stays put."""
+    from admlib.geometry import stake_task
+    task = stake_task(6.0, 1.2)
+    q0 = np.array([1.5, 0.95 + 6.0, 0.0])                       # tip at (1.5, 0.95) on E8
+    res = simulate(task, np.eye(3), [q0])
+    assert res.outcomes == ["jammed"] and res.reason == ["pivot on one sticking contact"], \
+        (res.outcomes, res.reason, res.states)
+    assert res.states[0] == ["E8-V3"] and res.branch_final == ["pivot"]
+    assert np.allclose(res.q_final[0], q0) and res.jam_causes()["pivot"] == 1
+    cs = ConfigSet.from_ids(task, ["E8-V3"], q0[None])
+    assert _stick_consistent(np.eye(3), cs.wn[0, 0], cs.wt[0, 0], task.t0, 1.2)
+    assert not _stick_consistent(np.eye(3), cs.wn[0, 0], cs.wt[0, 0], task.t0, 0.9)
+
+
+def _indeterminate():
+    """A seeded search for a start on the mouth corner's contact V7-E4 where
+    resolve_coulomb finds two consistent modes and one of them is the contact sticking
+    (by the hand solve), under friction 3."""
+    rng = np.random.default_rng(5)
+    task = rect_task(6.0, 3.0)
+    for _ in range(2000):
+        L = np.tril(rng.normal(size=(3, 3)))
+        L[np.diag_indices(3)] = np.abs(L[np.diag_indices(3)]) + 0.05
+        A = L @ L.T
+        th, d = rng.uniform(-0.08, 0.08), rng.uniform(0.3, 1.0)
+        q = single_config(task, "V7-E4", d, th)
+        cs = ConfigSet.from_ids(task, ["V7-E4"], q[None])
+        m = resolve_coulomb(A[None], cs.wn, cs.wt, cs.nc, task.t0, 3.0)
+        if m.count[0, 0] == 2 and _stick_consistent(A, cs.wn[0, 0], cs.wt[0, 0], task.t0, 3.0):
+            try:
+                return task, A, q, simulate(task, A, [q], record=True)
+            except StartError:                                  # a start that penetrates
+                continue
+    raise AssertionError("no indeterminate V7-E4 start found")
+
+
+def test_an_ambiguous_start_takes_the_pessimistic_branch():
+    """Where the Coulomb problem at the start has two answers, one of them the contact
+    sticking, the rollout counts the event as ambiguous and pivots on the sticking
+    contact: the contact point stays put (δ fixed) while the peg turns."""
+    task, A, q, res = _indeterminate()
+    assert res.ambiguous[0] >= 1
+    p = res.paths[0]
+    seg = [i for i, s in enumerate(p["state"]) if s == "V7-E4"]
+    assert len(seg) >= 2, res.states
+    (c,) = parse_state(task, "V7-E4")
+    dl = np.array([float(contact_geometry(task, c, p["q"][i])[2]) for i in seg])
+    assert np.ptp(dl) < 1e-9 and np.ptp(p["q"][seg, 2]) > 1e-6, (dl, p["q"][seg])
+
+
+def test_events_without_progress_are_gone_for_the_soft_rcc():
+    """The earlier RCC (a_θ = a_x/W²) on rect AR 6 μ 0.3: its slip fell to 1e-17 and
+    every step then crossed the slide event at s = 0 (611 of its 843 jams).  With the
+    branch hysteresis none is left on these starts."""
+    from admlib.simulate.starts import draw_starts
+    task = rect_task(6.0, 0.3)
+    q = draw_starts(task, 30, np.random.default_rng(4))
+    for frame in ("tool", "world"):
+        res = simulate(task, rcc_admittance(task, angular=1.0), q, nominal_frame=frame)
+        assert res.jam_causes()["no_progress"] == 0, res.reason
+
+
+@pytest.mark.slow
+def test_a_realistic_rcc_assembles_rect_ar6():
+    """The RCC with ATI 9115-001-A's stiffness ratio (ρ = 78 at W = 20 mm), the centre at
+    the tip, assembles rect AR 6 μ 0.3 from at least 99 % of 200 gap starts (tool frame);
+    the earlier straw man (a_θ = a_x/W²) does not reach that."""
+    from admlib.simulate.starts import draw_starts
+    task = rect_task(6.0, 0.3)
+    q = draw_starts(task, 200, np.random.default_rng(12))
+    res = simulate(task, admittance(task, "rcc"), q)
+    assert res.counts()["assembled"] >= 198, res.counts()
+    soft = simulate(task, rcc_admittance(task, angular=1.0), q[:60])
+    assert soft.counts()["assembled"] < 59, soft.counts()
+
+
+def test_rest_consistency_agrees_with_a_linear_programme():
+    """The closed-form rest test (two sticking contacts balancing A⁻¹t0 inside both
+    cones) against scipy's HiGHS on the largest cone margin, for random contacts."""
+    from scipy.optimize import linprog
+
+    from admlib.simulate.branches import rest_consistent
+    rng = np.random.default_rng(2)
+    n_rest = 0
+    for _ in range(200):
+        L = np.tril(rng.normal(size=(3, 3)))
+        L[np.diag_indices(3)] = np.abs(L[np.diag_indices(3)]) + 0.1
+        A = L @ L.T
+        wn, wt = rng.normal(size=(1, 2, 3)), rng.normal(size=(1, 2, 3))
+        t0, mu = np.array([[0.0, -1.0, 0.0]]), rng.uniform(0.2, 2.0)
+        F = np.linalg.solve(A, t0[0])
+        W = np.stack([wn[0, 0], wt[0, 0], wn[0, 1], wt[0, 1]], 1)
+        E = np.array([[mu, -1, 0, 0], [mu, 1, 0, 0], [0, 0, mu, -1], [0, 0, mu, 1]])
+        lp = linprog(c=[0, 0, 0, 0, -1.0], A_ub=np.hstack([-E, np.ones((4, 1))]), b_ub=np.zeros(4),
+                     A_eq=np.hstack([W, np.zeros((3, 1))]), b_eq=-F / np.linalg.norm(F),
+                     bounds=[(None, None)] * 4 + [(None, 1.0)], method="highs")
+        ref = lp.status == 0 and -lp.fun > 1e-9
+        assert rest_consistent(A, wn, wt, t0, mu)[0] == ref
+        n_rest += ref
+    assert 20 < n_rest < 180
