@@ -133,7 +133,7 @@ def _random_A(rng, C):
 
 def record_random(out, n_total, seed):
     from admlib.motion import contact_wrenches, resolve_corners, resolve_coulomb
-    from admlib.simulate.core import _Sim
+    from admlib.simulate.stepper import Stepper
     rng = np.random.default_rng(seed)
     t0 = np.array([0.0, -1.0, 0.0])
     C = 50
@@ -156,7 +156,7 @@ def record_random(out, n_total, seed):
             d0 = wt @ t0
             for tol in (1e-9,):
                 sref = np.where(np.abs(d0) > tol, np.sign(d0), 0.0)
-                phi, slide = _Sim.held_solution(sim, wn, wt, nc, sref)
+                phi, slide = Stepper.held_solution(sim, wn, wt, nc, sref)
                 _store(out, f"{k}.held{c}.phi", phi)
                 _store(out, f"{k}.held{c}.slide", slide)
     print(f"random: 4 batches × {C} × 4 × {K}", file=sys.stderr)

@@ -159,7 +159,7 @@ def test_failed_in_bounds_is_counted_from_the_per_path_records(tmp_path):
     P["first_contact"] = [4.0, 1.0, 1.0, 1.0, 1.0, None]
     doc["counts"] = {"assembled": 2, "jammed": 2, "stalled": 1, "out_of_bounds": 1,
                      "step_limit": 0}
-    doc["checksum"] = M._digest(P)
+    doc["checksum"] = M.digest(P)
     M.write_doc(doc, M.rollout_path(spec, tmp_path))
     M.write_summary([spec], tmp_path)
     row = _rows(tmp_path)[0]
@@ -184,7 +184,7 @@ def test_malformed_documents_name_the_fault(tmp_path):
         M.check_doc(bad)
     bad = json.loads(json.dumps(doc))
     bad["paths"]["outcome"][2] = 7
-    bad["checksum"] = M._digest(bad["paths"])
+    bad["checksum"] = M.digest(bad["paths"])
     with pytest.raises(M.RolloutError, match="unknown outcome"):
         M.check_doc(bad)
     bad = json.loads(json.dumps(doc))

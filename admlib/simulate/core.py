@@ -133,7 +133,6 @@ class Rollouts:
     xtip_max: np.ndarray
     left_bounds: np.ndarray
     first_contact: np.ndarray
-    q_first: np.ndarray
     contact_time: np.ndarray
     final_rms: np.ndarray
     q_final: np.ndarray
@@ -141,9 +140,10 @@ class Rollouts:
     events: np.ndarray
     ambiguous: np.ndarray
     reason: list
-    branch_final: list
     paths: list | None = None
     wall_s: float = 0.0
+    q_first: np.ndarray | None = None
+    branch_final: list | None = None
 
     @property
     def outcomes(self) -> list[str]:

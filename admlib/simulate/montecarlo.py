@@ -47,7 +47,7 @@ import numpy as np
 from .admittances import DATA_DIR, KINDS, admittance, selected_record
 from .core import OUTCOMES, SIM_VERSION, Settings, simulate
 from .rollfile import (COLUMNS, SCHEMA, SUMMARY_FIELDS, RolloutError, check_doc, columns,
-                       doc_columns, dumps_doc, read_doc, read_summary, starts_digest,
+                       digest, doc_columns, dumps_doc, read_doc, read_summary, starts_digest,
                        summary_row, write_doc)
 from .rollfile import write_summary as _write_summary_paths
 from .starts import PROTOCOLS, START_GAP, draw_starts
@@ -56,7 +56,7 @@ from .stepper import FRAMES
 __all__ = ["MC_SHAPES", "MC_AR", "MC_MU", "MC_STARTS", "MC_KINDS", "FRAMES", "ENGINES",
            "SCHEMA", "COLUMNS", "SUMMARY_FIELDS", "RolloutError", "RolloutSpec", "mc_specs",
            "rollout_path", "spec_starts", "tuning_starts", "resolve_admittance", "run_rollout",
-           "check_doc", "dumps_doc", "write_doc", "read_doc", "summary_row", "run_rollouts",
+           "check_doc", "dumps_doc", "write_doc", "read_doc", "summary_row", "run_rollouts", "digest",
            "write_summary", "load_rollouts", "read_summary", "add_commands", "columns"]
 
 MC_SHAPES = ("rect", "tri", "stake")
@@ -154,16 +154,20 @@ def resolve_admittance(spec: RolloutSpec, data_dir=DATA_DIR) -> tuple[list, str]
     return np.asarray(A, float).tolist(), src
 
 
-def _engine(spec):
-    """The engine's simulate function: (task, A, starts, settings) → Rollouts."""
+def _engine(spec, st: Settings):
+    """(the engine's simulate function (task, A, starts) → Rollouts, its settings as a
+    dict): the quasi-static simulator under ``st``, or MuJoCo under its own defaults."""
     if spec.engine == "quasistatic":
-        return lambda task, A, q, st: simulate(task, A, q, settings=st)
+        return (lambda task, A, q: simulate(task, A, q, settings=st)), asdict(st)
     try:
         from .mjengine import simulate_mujoco
+        from .mjmodel import MjSettings
     except ImportError as e:
         raise ValueError(f"engine mujoco needs admlib.simulate.mjengine ({e})") from None
-    return lambda task, A, q, st: simulate_mujoco(task, A, q, mu=task.mu,
-                                                  nominal_frame=st.nominal_frame, settings=st)
+    ms = MjSettings()
+    return ((lambda task, A, q: simulate_mujoco(task, A, q, mu=task.mu, nominal_frame=spec.frame,
+                                                settings=ms)),
+            {**asdict(ms), "nominal_frame": spec.frame})
 
 
 def run_rollout(spec: RolloutSpec, A, source: str, settings: dict | None = None) -> dict:
@@ -178,7 +182,8 @@ def run_rollout(spec: RolloutSpec, A, source: str, settings: dict | None = None)
         from .tuning import TUNE_STARTS, tune_rcc
         A, table = tune_rcc(task, tuning_starts(spec), settings=st)
         extra = {"tuning": {"starts": TUNE_STARTS, "grid": table}}
-    res = _engine(spec)(task, np.array(A, float), q, st)
+    run, st_doc = _engine(spec, st)
+    res = run(task, np.array(A, float), q)
     tables, cols = doc_columns(res)
     doc = {"schema": SCHEMA,
            "task": {"shape": spec.shape, "aspect_ratio": spec.ar, "mu": spec.mu,
@@ -189,13 +194,12 @@ def run_rollout(spec: RolloutSpec, A, source: str, settings: dict | None = None)
                       "gap": spec.gap, "digest": starts_digest(q)},
            "simulator": {"engine": spec.engine, "version": SIM_VERSION,
                          "nominal_frame": spec.frame},
-           "settings": asdict(st),
+           "settings": st_doc,
            "outcomes": list(OUTCOMES),
            "counts": res.counts(),
            "tables": tables,
            "paths": cols,
            "provenance": {"admlib": __version__, "elapsed_s": round(res.wall_s, 3)}}
-    from .rollfile import digest
     doc["checksum"] = digest(doc["paths"])
     return doc
 
@@ -219,7 +223,7 @@ def _matches(doc, spec, A, source, settings, digest=None) -> str:
     if (s["n"] != spec.starts or s["seed"] != spec.seed or s["protocol"] != spec.protocol
             or (digest and s["digest"] != digest)):
         return "other starts"
-    if doc["settings"] != {**settings, "nominal_frame": spec.frame}:
+    if spec.engine == "quasistatic" and doc["settings"] != {**settings, "nominal_frame": spec.frame}:
         return "other settings"
     return ""
 

@@ -63,7 +63,8 @@ def round_sig(v: float):
 def doc_columns(res) -> tuple[dict, dict]:
     """(tables, columns) of a :class:`admlib.simulate.Rollouts` for the document."""
     last = [s[-1] if s else "" for s in res.states]
-    raw = {"last_state": last, "branch": list(res.branch_final), "reason": list(res.reason)}
+    branch = list(res.branch_final) if res.branch_final is not None else [""] * len(last)
+    raw = {"last_state": last, "branch": branch, "reason": list(res.reason)}
     tables = {k: sorted(set(v)) for k, v in raw.items()}
     cols = {
         "outcome": res.outcome.astype(int).tolist(),
