@@ -10,7 +10,11 @@ Run: ``.venv/bin/python benchmarks/bench_simulate.py [--shape rect --ar 6 --mu 0
 - **The set** (:func:`admlib.simulate.montecarlo.mc_specs`: 3 shapes × AR 2, 6, 12 ×
   μ 0.3, 0.7 × 4 admittances, 1,000 starts each, 72,000 rollouts) computed from
   scratch into a temporary folder (the run records read from ``data/runs``) on a local
-  pool of ``--set-workers`` processes.  Target: under 10 minutes on two cores.  Its
+  pool of ``--set-workers`` processes.
+- **MuJoCo** (:func:`mujoco_rate`, ``--mj-starts``, ``--mj-sample``): MuJoCo rollouts per
+  second on the one task in both approach frames, and the whole MuJoCo set's time
+  (18 tasks × 5 admittances × 2 frames × 200 starts) estimated from CPU time on a sample
+  of every cell; target under 20 minutes on two cores (docs/theory.md §16.4).  Target: under 10 minutes on two cores.  Its
   cache files are discarded; ``make rollouts`` writes the committed ones.
 
 Measured on the development machine (2 cores, shared with a running sweep): one task

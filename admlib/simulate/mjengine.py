@@ -38,17 +38,19 @@ travel (the nominal speed is 1), as in docs/theory.md §1.
   ``Euler``/``implicitfast`` integrators treat the damper implicitly only after the
   contact solve, so contact forces are computed against the bare 1e-9 mass.
 - **Contacts**: Coulomb friction μ' on elliptic cones (``condim`` 3), the Newton solver
-  at tolerance 1e-12, ``solref`` (``timeconst_steps``·h, damping ratio 1), ``solimp``
+  at ``tolerance`` 1e-14, ``solref`` (``timeconst_steps``·h, ``dampratio``), ``solimp``
   (``dmin``, ``dmax``, width 1e-3), margin 0, ``multiccd`` (several points for flush
-  faces), ``refsafe`` off.  Defaults h = 0.01, τ = 5h, d = 0.5.  MuJoCo's contact model is
-  a convex relaxation of Coulomb friction: a sliding contact separates at the normal
-  speed μ·|v_t| for one step.  With hard rows (d → 1, τ = 2h) the peg then leaves the
-  surface every second to fourth step and meets it again, the friction acts only on the
-  contact steps, and peak forces come out 20–40 times the quasi-static ones; the
-  default is the setting whose results change least when h is halved (docs/theory.md
-  §16.4 has the table, ``benchmarks/bench_mjengine.py`` prints it).  ``noslip`` is not
-  used: under ``discrete`` it builds the Delassus operator from the backbone mass
-  alone, without the actuator metric, i.e. from the 1e-9 mass.
+  faces), ``refsafe`` off.  Defaults h = 0.01, solref (2h, 2.5), d = 0.9.  MuJoCo's
+  contact model is a convex relaxation of Coulomb friction: a sliding contact separates
+  at the normal speed μ·|v_t| for one step.  With the hardest rows (d → 1, damping ratio
+  1) the peg then leaves the surface every second to fourth step and meets it again, the
+  friction acts only on the contact steps, and peak forces come out 15–40 times those
+  of the default.  The overdamped row stops the approach within a step, and d = 0.9
+  leaves a standing penetration larger than the lift, so the contact is held; rates
+  then stay within their confidence intervals when h is halved (docs/theory.md §16.4
+  has the table, ``benchmarks/bench_mjengine.py`` prints it).  ``noslip`` is not used:
+  under ``discrete`` it builds the Delassus operator from the backbone mass alone,
+  without the actuator metric, i.e. from the 1e-9 mass.
 
 **Outcomes** (the vocabulary of :data:`admlib.simulate.core.OUTCOMES`), checked every
 step in this order: ``assembled`` (y ≤ y_s, docs/theory.md §3); ``out_of_bounds`` (|θ|

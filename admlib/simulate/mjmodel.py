@@ -39,6 +39,7 @@ class MjSettings:
     damping: float = 0.0
     dmin: float = 0.9           # solimp[0]: impedance at zero penetration
     dmax: float = 0.9           # solimp[1]: impedance at ≥ 1e-3 penetration
+    tolerance: float = 1e-14    # Newton solver tolerance (1e-12 and looser move outcomes, §16.4)
     impratio: float = 10.0      # friction-to-normal impedance ratio (elliptic cones)
     margin: float = 0.0
     half_z: float = 0.25        # half-thickness of the extruded prisms
@@ -159,7 +160,7 @@ def build_mjcf(task: Task, A, mu: float, st: MjSettings) -> str:
     return f"""<mujoco model="admlib-{task.shape}">
 <compiler angle="radian"/>
 <option timestep="{st.dt:.17g}" integrator="discrete" gravity="0 0 0" cone="elliptic"
- solver="Newton" iterations="200" tolerance="1e-12" ls_tolerance="1e-6"
+ solver="Newton" iterations="200" tolerance="{st.tolerance:.17g}" ls_tolerance="1e-6"
  impratio="{st.impratio:.17g}"><flag multiccd="enable" warmstart="enable" refsafe="disable"/></option>
 <asset>{"".join(assets)}</asset>
 <worldbody>
