@@ -44,7 +44,7 @@ travel (the nominal speed is 1), as in docs/theory.md §1.
   contact model is a convex relaxation of Coulomb friction: a sliding contact separates
   at the normal speed μ·|v_t| for one step.  With the hardest rows (d → 1, damping ratio
   1) the peg then leaves the surface every second to fourth step and meets it again, the
-  friction acts only on the contact steps, and peak forces come out 15–40 times those
+  friction acts only on the contact steps, and peak forces come out 4–13 times those
   of the default.  The overdamped row stops the approach within a step, and d = 0.9
   leaves a standing penetration larger than the lift, so the contact is held; rates
   then stay within their confidence intervals when h is halved (docs/theory.md §16.4
