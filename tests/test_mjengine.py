@@ -117,3 +117,14 @@ def test_friction_A_on_rect_ar2_wedges_at_two_contacts():
     assert r.outcomes == ["jammed"] and r.reason == ["two contacts at rest"]
     assert r.states[0][-1] == "fixed0 fixed1"
     assert 0.3 < abs(r.q_final[0, 2]) < math.pi / 4
+
+
+def test_a_start_does_not_depend_on_its_batch_and_reruns_are_identical():
+    task = rect_task(2, 0.3)
+    q = np.array([_start(task, x, th) for x, th in ((0.9, 0.04), (-1.2, -0.05), (0.1, 0.0))])
+    r1 = simulate_mujoco(task, np.eye(3), q, max_time=3.0)
+    r2 = simulate_mujoco(task, np.eye(3), q, max_time=3.0)
+    r3 = simulate_mujoco(task, np.eye(3), q[[2, 0]], max_time=3.0)
+    for k in ("outcome", "time", "phi_max", "q_final", "first_contact", "path_length"):
+        assert np.array_equal(getattr(r1, k), getattr(r2, k), equal_nan=True), k
+        assert np.array_equal(getattr(r1, k)[[2, 0]], getattr(r3, k), equal_nan=True), k
