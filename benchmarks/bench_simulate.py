@@ -14,7 +14,10 @@ Run: ``.venv/bin/python benchmarks/bench_simulate.py [--shape rect --ar 6 --mu 0
 - **MuJoCo** (:func:`mujoco_rate`, ``--mj-starts``, ``--mj-sample``): MuJoCo rollouts per
   second on the one task in both approach frames, and the whole MuJoCo set's time
   (18 tasks × 5 admittances × 2 frames × 200 starts) estimated from CPU time on a sample
-  of every cell; target under 20 minutes on two cores (docs/theory.md §16.4).  Target: under 10 minutes on two cores.  Its
+  of every cell; target under 20 minutes on two cores (docs/theory.md §16.4).  Measured
+  at a load of 18–20 on the 2 cores: rect AR 6 μ 0.3, velocity, 50 starts 0.2 W above the
+  fixed part: 2.9 rollouts/s (tool), 3.8 (world); the set 61 CPU-ms per rollout, 36.7
+  CPU-min, 18.4 min on two cores.  Target: under 10 minutes on two cores.  Its
   cache files are discarded; ``make rollouts`` writes the committed ones.
 
 Measured on the development machine (2 cores, shared with a running sweep): one task
