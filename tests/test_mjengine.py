@@ -128,3 +128,14 @@ def test_a_start_does_not_depend_on_its_batch_and_reruns_are_identical():
     for k in ("outcome", "time", "phi_max", "q_final", "first_contact", "path_length"):
         assert np.array_equal(getattr(r1, k), getattr(r2, k), equal_nan=True), k
         assert np.array_equal(getattr(r1, k)[[2, 0]], getattr(r3, k), equal_nan=True), k
+
+
+def test_settings_carry_the_mujoco_version():
+    import mujoco
+    from dataclasses import asdict
+
+    from admlib.simulate.mjmodel import MjSettings
+    assert asdict(MjSettings())["mujoco"] == mujoco.__version__ == "4.0.0"
+    task = rect_task(6, 0.3)
+    with pytest.raises(ValueError, match="for mujoco '3.9.9'"):
+        simulate_mujoco(task, np.eye(3), [_start(task, 0.0, 0.0)], mujoco="3.9.9")

@@ -329,6 +329,9 @@ def _check(task: Task, A, mu, nominal_frame: str, st: MjSettings):
         v = getattr(st, name)
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"MuJoCo setting {name} must be a finite number > 0, got {v!r}")
+    if st.mujoco != mj_version():
+        raise ValueError(f"MuJoCo settings are for mujoco {st.mujoco!r}, installed is "
+                         f"{mj_version()!r}")
     if not (isinstance(st.chunk, int) and st.chunk >= 1):
         raise ValueError(f"MuJoCo setting chunk must be an integer ≥ 1, got {st.chunk!r}")
     return A, mu

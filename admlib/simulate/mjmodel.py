@@ -10,7 +10,7 @@ the fixed part, the MJCF text and the nominal twist of each approach frame.  Use
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -23,6 +23,11 @@ NOMINAL_FRAMES = ("tool", "world")
 _COLLINEAR = 1e-12      # |cross| below which three vertices count as collinear (W²)
 SLOTS = 2              # contacts reported per convex piece (a convex pair has one patch)
 SLOT_WIDTH = 8                 # sensor values per slot: found, force (3), dist, linvel (3)
+
+
+def _installed_mujoco() -> str:
+    import mujoco       # imported on use: the rest of admlib does not need it
+    return mujoco.__version__
 
 
 @dataclass(frozen=True)
@@ -52,7 +57,8 @@ class MjSettings:
     pivot_slip: float = 1e-2    # contact slip (nominal speeds) below which a stall is a pivot
     oob_theta: float = math.pi / 4
     oob_x: float | None = None  # None: the task's chamfer half-width b
-    record: bool = False
+    # the MuJoCo version the settings are for: part of every cache key made from them
+    mujoco: str = field(default_factory=_installed_mujoco)
 
 
 # ----------------------------------------------------------------------------
