@@ -23,7 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels as _kernels
+from . import mechanics as _mechanics
+from .mechanics import (Products, contact_products, contact_speeds, friction_sign, held_matrix,
+                        held_ok, held_one, held_two, normal_speed, slide_two, twist_forces,
+                        twist_one, wrench_images)
 from .screws import wrench
 from .tolerances import FULL_RANK, TIE
 
@@ -71,18 +74,13 @@ def _sign_options(d0, mu):
     """Friction-sign options per contact as a list of (sign, candidate mask).
 
     ``d0`` (K,) = w_t·t0; ``mu`` (n, K).  The sign is −sign(w_t·t0); only at a tie
-    (w_t·t0 = 0 with μ' > 0) are both signs tried, so without ties there is a single
+    (|w_t·t0| ≤ TIE with μ' > 0) are both signs tried, so without ties there is a single
     option and no wasted work."""
-    tie = (np.abs(d0) <= TIE) & (mu > 0)
-    s_nom = np.where(d0 > 0, -1.0, 1.0)
+    s_nom, tie = friction_sign(d0, mu, TIE)
     ones = np.ones(mu.shape, bool)
     if not tie.any():
-        return [(s_nom, ones)]
+        return [(np.broadcast_to(s_nom, mu.shape), ones)]
     return [(np.where(tie, 1.0, s_nom), ones), (np.full(mu.shape, -1.0), tie)]
-
-
-def _dot3(a, b):
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
 def _shapes(A, wn, wt):
@@ -113,37 +111,48 @@ def _mu_rows(mu, K):
     return mu
 
 
+def _corner_products(A, wn, wt):
+    """:func:`admlib.mechanics.contact_products` with a friction axis: (C, 1, K, ...)."""
+    P = contact_products(A, wn, wt)
+    ax = lambda L: [x[:, None] for x in L]
+    return Products(ax(P.An), ax(P.At), *[[ax(row) for row in M] for M in (P.G, P.H, P.Tn, P.Tt)])
+
+
+def _held(P, n0, d0, mus, opts, i):
+    """Contact i held alone, per friction-sign option j: (φ, consistent, the other
+    contact's normal speed, sign)."""
+    o = 1 - i
+    out = []
+    for s, cnd in opts[i]:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ph, phz, slide = held_one(P.G[i][i], P.H[i][i], P.Tn[i][i], P.Tt[i][i],
+                                      n0[:, i], d0[:, i], mus[i], s)
+        ok = held_ok(ph, slide, mus[i]) & cnd
+        sep = (normal_speed(n0[:, o], 1.0, phz, P.G[o][i], P.H[o][i], mus[i] * s)
+               if len(P.G) > 1 else None)
+        out.append((phz, ok, sep, s))
+    return out
+
+
 def _single(A, wn, wt, t0, mu) -> Motion:
     """One contact: free when w_n·t0 ≥ 0, else held with friction opposing the nominal
     sliding.  ``mu`` (n, K); results (C, n, K, ...)."""
-    AT = np.swapaxes(A, 1, 2)
-    An = np.matmul(wn[None], AT)[:, None]                 # (C, 1, K, 3)
-    At = np.matmul(wt[None], AT)[:, None]
-    G, H = _dot3(wn, An), _dot3(wn, At)                   # (C, 1, K)
-    Tn, Tt = _dot3(wt, An), _dot3(wt, At)
-    n0, d0 = wn @ t0, wt @ t0                             # (K,)
-    fric = mu > 0
+    P = _corner_products(A, wn[:, None], wt[:, None])
+    n0, d0 = (wn @ t0)[:, None], (wt @ t0)[:, None]                 # (K, 1)
     shape = (A.shape[0],) + mu.shape
     count = np.zeros(shape, int)
     phi = sg = None
-    for s, cnd in _sign_options(d0, mu):
-        ms = mu * s
-        den = G + ms * H
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ph = np.where(den != 0, -n0 / den, -np.inf)
-        phz = np.where(np.isfinite(ph), ph, 0.0)
-        slide = -s * (d0 + phz * (Tn + ms * Tt))
-        ok = (ph > 0) & (~fric | (slide > 0)) & cnd
+    for phz, ok, _, s in _held(P, n0, d0, [mu], [_sign_options(d0[:, 0], mu)], 0):
         count = count + ok
         if phi is None:                                   # the nominal option by default
             phi, sg = phz, np.broadcast_to(s, shape)
         else:
             phi = np.where(ok, phz, phi)
             sg = np.where(ok, s, sg)
-    free = n0 >= 0
+    free = n0[:, 0] >= 0
     valid = free | (count == 1)
     phi = np.where(free, 0.0, phi)
-    t = t0 + phi[..., None] * (An + (mu * sg)[..., None] * At)
+    t = twist_one(t0, phi[..., None], P.An[0], P.At[0], (mu * sg)[..., None])
     mode = np.where(free, MODE_FREE, np.where(valid, MODE_ONE, MODE_FAIL))
     return Motion(t=t, valid=valid, mode=mode, phi=np.stack([phi, np.zeros_like(phi)], -1))
 
@@ -165,84 +174,57 @@ def _pick(cands, shape):
     return count, valid, mode, tuple(gather(k) for k in (2, 3, 4, 5))
 
 
+def _both_held(P, n0, d0, mus, a, b):
+    """Both contacts held with friction signs a, b: (φ1, φ2, consistent but for the
+    rows and sign-option masks)."""
+    m1, m2 = mus[0] * a, mus[1] * b
+    M11, M12, M21, M22 = held_matrix(P.G[0][0], P.G[0][1], P.G[1][0], P.G[1][1],
+                                     P.H[0][0], P.H[0][1], P.H[1][0], P.H[1][1], m1, m2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p1, p2, good = held_two(M11, M12, M21, M22, n0[:, 0], n0[:, 1])
+    sl1 = slide_two(d0[:, 0], 1.0, p1, p2, P.Tn[0][0], P.Tt[0][0], P.Tn[0][1], P.Tt[0][1],
+                    m1, m2, a)
+    sl2 = slide_two(d0[:, 1], 1.0, p1, p2, P.Tn[1][0], P.Tt[1][0], P.Tn[1][1], P.Tt[1][1],
+                    m1, m2, b)
+    ok = good & (p1 > 0) & (p2 > 0) & held_ok(1.0, sl1, mus[0]) & held_ok(1.0, sl2, mus[1])
+    return p1, p2, ok
+
+
 def _double(A, wn, wt, nc, t0, mu) -> Motion:
     """One or two contacts, the two-contact rows by the four LCP modes.  ``mu`` (n, K, 2);
     results (C, n, K, ...).  Every candidate motion is t0 + φ1·A·w1 + φ2·A·w2 with
     w_i = w_n,i + μ_i·s_i·w_t,i, so all mode tests are products of the (C, K) scalars
-    w·A·w, computed once for all friction corners."""
-    AT = np.swapaxes(A, 1, 2)
-    An = [np.matmul(wn[None, :, i], AT)[:, None] for i in (0, 1)]   # (C, 1, K, 3)
-    At = [np.matmul(wt[None, :, i], AT)[:, None] for i in (0, 1)]
-    G = [[_dot3(wn[:, i], An[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_n,j (C,1,K)
-    H = [[_dot3(wn[:, i], At[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_t,j
-    Tn = [[_dot3(wt[:, i], An[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_n,j
-    Tt = [[_dot3(wt[:, i], At[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_t,j
-    n0 = wn @ t0                                                    # (K, 2)
-    d0 = wt @ t0
+    w·A·w (:mod:`admlib.mechanics`), computed once for all friction corners."""
+    P = _corner_products(A, wn, wt)
+    n0, d0 = wn @ t0, wt @ t0                                       # (K, 2)
     mus = [mu[..., 0], mu[..., 1]]                                  # (n, K)
-    fric = [m > 0 for m in mus]
     opts = [_sign_options(d0[:, i], mus[i]) for i in (0, 1)]
     shape = (A.shape[0],) + mus[0].shape
-
-    # single held contact i with sign option j: φ, validity, the other contact's normal speed
-    held = {}
-    for i in (0, 1):
-        o = 1 - i
-        for j, (s, cnd) in enumerate(opts[i]):
-            ms = mus[i] * s
-            den = G[i][i] + ms * H[i][i]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                phi = np.where(den != 0, -n0[:, i] / den, -np.inf)
-            phz = np.where(np.isfinite(phi), phi, 0.0)
-            slide = -s * (d0[:, i] + phz * (Tn[i][i] + ms * Tt[i][i]))
-            ok = (phi > 0) & (~fric[i] | (slide > 0)) & cnd
-            sep = n0[:, o] + phz * (G[o][i] + ms * H[o][i])
-            held[i, j] = (phz, ok, sep, s)
-
+    held = [_held(P, n0, d0, mus, opts, i) for i in (0, 1)]
     one = nc == 1
     two = ~one
     # candidates: (mask, mode, φ1, φ2, s1, s2); the first is the fallback guess
     cands = [(np.zeros(shape, bool), MODE_FAIL,
-              np.where(n0[:, 0] < 0, held[0, 0][0], 0.0), 0.0, opts[0][0][0], opts[1][0][0])]
+              np.where(n0[:, 0] < 0, held[0][0][0], 0.0), 0.0, opts[0][0][0], opts[1][0][0])]
     free1 = one & (n0[:, 0] >= 0)
     cands.append((np.broadcast_to(free1, shape), MODE_FREE, 0.0, 0.0, 1.0, 1.0))
-    for j in range(len(opts[0])):
-        phz, ok, _, s = held[0, j]
+    for phz, ok, _, s in held[0]:
         cands.append((one & ~free1 & ok, MODE_ONE, phz, 0.0, s, 1.0))
     if np.any(two):
         free2 = two & (n0[:, 0] >= 0) & (n0[:, 1] >= 0)
         cands.append((np.broadcast_to(free2, shape), MODE_FREE, 0.0, 0.0, 1.0, 1.0))
-        for j in range(len(opts[0])):
-            phz, ok, sep, s = held[0, j]
+        for phz, ok, sep, s in held[0]:
             cands.append((two & ok & (sep > 0), MODE_ONE, phz, 0.0, s, 1.0))
-        for j in range(len(opts[1])):
-            phz, ok, sep, s = held[1, j]
+        for phz, ok, sep, s in held[1]:
             cands.append((two & ok & (sep > 0), MODE_TWO, 0.0, phz, 1.0, s))
-        rhs1, rhs2 = -n0[:, 0], -n0[:, 1]
         for a, c1 in opts[0]:
             for b, c2 in opts[1]:
-                m1, m2 = mus[0] * a, mus[1] * b
-                M11 = G[0][0] + m1 * H[0][0]
-                M12 = G[0][1] + m2 * H[0][1]
-                M21 = G[1][0] + m1 * H[1][0]
-                M22 = G[1][1] + m2 * H[1][1]
-                det = M11 * M22 - M12 * M21
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    p1 = (M22 * rhs1 - M12 * rhs2) / det
-                    p2 = (M11 * rhs2 - M21 * rhs1) / det
-                good = (det != 0) & np.isfinite(p1) & np.isfinite(p2)
-                p1 = np.where(good, p1, 0.0)
-                p2 = np.where(good, p2, 0.0)
-                sl1 = -a * (d0[:, 0] + p1 * (Tn[0][0] + m1 * Tt[0][0]) + p2 * (Tn[0][1] + m2 * Tt[0][1]))
-                sl2 = -b * (d0[:, 1] + p1 * (Tn[1][0] + m1 * Tt[1][0]) + p2 * (Tn[1][1] + m2 * Tt[1][1]))
-                ok = (two & good & (p1 > 0) & (p2 > 0) & (~fric[0] | (sl1 > 0))
-                      & (~fric[1] | (sl2 > 0)) & c1 & c2)
-                cands.append((ok, MODE_BOTH, p1, p2, a, b))
+                p1, p2, ok = _both_held(P, n0, d0, mus, a, b)
+                cands.append((two & ok & c1 & c2, MODE_BOTH, p1, p2, a, b))
 
     _, valid, mode, (phi1, phi2, s1, s2) = _pick(cands, shape)
-    w1 = An[0] + (mus[0] * s1)[..., None] * At[0]
-    w2 = An[1] + (mus[1] * s2)[..., None] * At[1]
-    t = t0 + phi1[..., None] * w1 + phi2[..., None] * w2
+    t = twist_one(t0, phi1[..., None], P.An[0], P.At[0], (mus[0] * s1)[..., None])
+    t = t + phi2[..., None] * (P.An[1] + (mus[1] * s2)[..., None] * P.At[1])
     return Motion(t=t, valid=valid, mode=mode, phi=np.stack([phi1, phi2], -1))
 
 
@@ -255,7 +237,7 @@ def resolve_corners(A, wn, wt, nc, t0, mu) -> Motion:
     nc = np.broadcast_to(np.asarray(nc, int), (K,))
     t0 = np.asarray(t0, float)
     mu = _mu_rows(mu, K)
-    if _kernels.AVAILABLE:
+    if _mechanics.COMPILED:
         return _compiled(A, wn, wt, nc, t0, mu)
     if np.all(nc == 1):
         return _single(A, wn[:, 0], wt[:, 0], t0, mu[..., 0])
@@ -263,17 +245,18 @@ def resolve_corners(A, wn, wt, nc, t0, mu) -> Motion:
 
 
 def _compiled(A, wn, wt, nc, t0, mu) -> Motion:
-    """:func:`_single` / :func:`_double` by the compiled kernels of :mod:`admlib.kernels`
-    (the same arithmetic; the products A·w by NumPy, as there)."""
-    AT = np.swapaxes(A, 1, 2)
+    """:func:`_single` / :func:`_double` by the compiled loops of :mod:`admlib.mechanics`
+    (the same formulas; the products A·w by NumPy, as there)."""
     if np.all(nc == 1):
-        w, v = wn[:, 0], wt[:, 0]
-        An, At = np.matmul(w[None], AT), np.matmul(v[None], AT)          # (C, K, 3)
-        t, valid, mode, phi = _kernels.single(An, At, w, v, w @ t0, v @ t0, mu[..., 0], t0)
+        w, v = wn[:, :1], wt[:, :1]
+        (An,), (At,) = wrench_images(A, w, v)                          # (C, K, 3)
+        w, v = w[:, 0], v[:, 0]
+        t, valid, mode, phi = _mechanics.single_loops(An, At, w, v, w @ t0, v @ t0, mu[..., 0],
+                                                      t0)
     else:
-        An = np.stack([np.matmul(wn[None, :, i], AT) for i in (0, 1)])   # (2, C, K, 3)
-        At = np.stack([np.matmul(wt[None, :, i], AT) for i in (0, 1)])
-        t, valid, mode, phi = _kernels.double(An, At, wn, wt, wn @ t0, wt @ t0, mu, nc, t0)
+        An, At = (np.stack(x) for x in wrench_images(A, wn, wt))       # (2, C, K, 3)
+        t, valid, mode, phi = _mechanics.double_loops(An, At, wn, wt, wn @ t0, wt @ t0, mu, nc,
+                                                      t0)
     return Motion(t=t, valid=valid, mode=mode, phi=phi)
 
 
@@ -378,83 +361,84 @@ def resolve_coulomb(A, wn, wt, nc, t0, mu) -> CoulombMotion:
     if mu.ndim > 2:
         raise ValueError(f"mu must be a scalar, (K,) or (K, 2), got shape {mu.shape}")
     mu = _mu_rows(mu, K)[0]                                          # (K, 2)
-    C = A.shape[0]
-    shape = (C, K)
-    AT = np.swapaxes(A, 1, 2)
-    An = [np.matmul(wn[None, :, i], AT) for i in (0, 1)]             # A·w_n,i (C, K, 3)
-    At = [np.matmul(wt[None, :, i], AT) for i in (0, 1)]
-    G = [[_dot3(wn[:, i], An[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_n,j
-    H = [[_dot3(wn[:, i], At[j]) for j in (0, 1)] for i in (0, 1)]   # w_n,i·A·w_t,j
-    Tn = [[_dot3(wt[:, i], An[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_n,j
-    Tt = [[_dot3(wt[:, i], At[j]) for j in (0, 1)] for i in (0, 1)]  # w_t,i·A·w_t,j
+    P = contact_products(A, wn, wt)
     n0 = np.einsum("kia,ka->ki", wn, t0)                              # (K, 2)
     d0 = np.einsum("kia,ka->ki", wt, t0)
     mus = [mu[:, 0], mu[:, 1]]
-    fric = [m > 0 for m in mus]
     one = nc == 1
-    two = ~one
-
-    def speeds(i, p1, s1, p2, s2):
-        """Normal speed and slip of contact i under forces (φ1, ψ1, φ2, ψ2)."""
-        vn = n0[:, i] + p1 * G[i][0] + s1 * H[i][0] + p2 * G[i][1] + s2 * H[i][1]
-        vt = d0[:, i] + p1 * Tn[i][0] + s1 * Tt[i][0] + p2 * Tn[i][1] + s2 * Tt[i][1]
-        return vn, vt
-
-    def solve2(a, b, c, d, r1, r2):
-        det = a * d - b * c
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = (d * r1 - b * r2) / det
-            y = (a * r2 - c * r1) / det
-        good = (det != 0) & np.isfinite(x) & np.isfinite(y)
-        return np.where(good, x, 0.0), np.where(good, y, 0.0), good
-
+    shape = (A.shape[0], K)
     z = np.zeros(shape)
     # candidates: (mask, mode, φ1, ψ1, φ2, ψ2); the first is the fallback (t = t0)
-    cands = [(np.zeros(shape, bool), MODE_FAIL, z, z, z, z)]
-    free = np.where(one, n0[:, 0] >= 0, (n0[:, 0] >= 0) & (n0[:, 1] >= 0))
-    cands.append((free, MODE_FREE, z, z, z, z))
-    modes = ((MODE_ONE, MODE_STICK_ONE), (MODE_TWO, MODE_STICK_TWO))
-    for i, (m_slide, m_stick) in enumerate(modes):
-        o = 1 - i
-        rows = (one | two) if i == 0 else two
-        put = (lambda p, s: (p, s, z, z)) if i == 0 else (lambda p, s: (z, z, p, s))
-        for s in (1.0, -1.0):                                        # sliding, ψ = s·μ'φ
-            ms = mus[i] * s
-            den = G[i][i] + ms * H[i][i]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ph = np.where(den != 0, -n0[:, i] / den, -np.inf)
-            ph = np.where(np.isfinite(ph), ph, -1.0)
-            f = put(ph, ms * ph)
-            _, vt = speeds(i, *f)
-            vo, _ = speeds(o, *f)
-            ok = (rows & (ph > 0) & ((s > 0) | fric[i]) & (~fric[i] | (-s * vt > 0))
-                  & (one | (vo > 0)))
-            cands.append((ok, m_slide) + f)
-        ph, ps, good = solve2(G[i][i], H[i][i], Tn[i][i], Tt[i][i], -n0[:, i], -d0[:, i])
-        f = put(ph, ps)
-        vo, _ = speeds(o, *f)
-        ok = rows & good & fric[i] & (ph > 0) & (np.abs(ps) < mus[i] * ph) & (one | (vo > 0))
-        cands.append((ok, m_stick) + f)
-    for a in (1.0, -1.0):                                            # both sliding
-        for b in (1.0, -1.0):
-            m1, m2 = mus[0] * a, mus[1] * b
-            p1, p2, good = solve2(G[0][0] + m1 * H[0][0], G[0][1] + m2 * H[0][1],
-                                  G[1][0] + m1 * H[1][0], G[1][1] + m2 * H[1][1],
-                                  -n0[:, 0], -n0[:, 1])
-            f = (p1, m1 * p1, p2, m2 * p2)
-            _, v1 = speeds(0, *f)
-            _, v2 = speeds(1, *f)
-            ok = (two & good & (p1 > 0) & (p2 > 0) & ((a > 0) | fric[0]) & ((b > 0) | fric[1])
-                  & (~fric[0] | (-a * v1 > 0)) & (~fric[1] | (-b * v2 > 0)))
-            cands.append((ok, MODE_BOTH) + f)
-    cands.append(_jam(A, wn, wt, two & fric[0] & fric[1], t0, mus))
+    cands = [(np.zeros(shape, bool), MODE_FAIL, z, z, z, z),
+             (np.where(one, n0[:, 0] >= 0, (n0[:, 0] >= 0) & (n0[:, 1] >= 0)), MODE_FREE,
+              z, z, z, z)]
+    for i in (0, 1):
+        cands += _coulomb_one(P, n0, d0, mus, one, i, z)
+    cands += _coulomb_both(P, n0, d0, mus, ~one)
+    cands.append(_jam(A, wn, wt, ~one & (mus[0] > 0) & (mus[1] > 0), t0, mus))
 
     count, valid, mode, (p1, s1, p2, s2) = _pick(cands, shape)
-    t = t0 + (p1[..., None] * An[0] + s1[..., None] * At[0]
-              + p2[..., None] * An[1] + s2[..., None] * At[1])
+    t = twist_forces(t0, P.An[0], P.At[0], P.An[1], P.At[1], p1[..., None], s1[..., None],
+                     p2[..., None], s2[..., None])
     t = np.where((mode == MODE_JAM)[..., None], 0.0, t)
     return CoulombMotion(t=t, valid=valid, mode=mode, phi=np.stack([p1, p2], -1),
                          psi=np.stack([s1, s2], -1), count=count)
+
+
+def _speeds(P, n0, d0, i, p1, s1, p2, s2):
+    """Normal speed and slip of contact i under forces (φ1, ψ1, φ2, ψ2)."""
+    return contact_speeds(n0[:, i], d0[:, i], P.G[i][0], P.H[i][0], P.G[i][1], P.H[i][1],
+                          P.Tn[i][0], P.Tt[i][0], P.Tn[i][1], P.Tt[i][1], p1, s1, p2, s2)
+
+
+def _coulomb_one(P, n0, d0, mus, one, i, z):
+    """Candidates with contact i alone held, the other separating (or absent): sliding
+    either way (ψ = ±μ'φ) and sticking (|ψ| < μ'φ, no slip)."""
+    o = 1 - i
+    fric = mus[i] > 0
+    rows = np.ones_like(one) if i == 0 else ~one
+    put = (lambda p, s: (p, s, z, z)) if i == 0 else (lambda p, s: (z, z, p, s))
+    m_slide, m_stick = ((MODE_ONE, MODE_STICK_ONE), (MODE_TWO, MODE_STICK_TWO))[i]
+    out = []
+    for s in (1.0, -1.0):                                            # sliding, ψ = s·μ'φ
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ph = held_one(P.G[i][i], P.H[i][i], P.Tn[i][i], P.Tt[i][i], n0[:, i], d0[:, i],
+                          mus[i], s)[0]
+        ph = np.where(np.isfinite(ph), ph, -1.0)
+        f = put(ph, (mus[i] * s) * ph)
+        _, vt = _speeds(P, n0, d0, i, *f)
+        vo, _ = _speeds(P, n0, d0, o, *f)
+        ok = (rows & (ph > 0) & ((s > 0) | fric) & (~fric | (-s * vt > 0))
+              & (one | (vo > 0)))
+        out.append((ok, m_slide) + f)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ph, ps, good = held_two(P.G[i][i], P.H[i][i], P.Tn[i][i], P.Tt[i][i], n0[:, i],
+                                d0[:, i])
+    f = put(ph, ps)
+    vo, _ = _speeds(P, n0, d0, o, *f)
+    ok = rows & good & fric & (ph > 0) & (np.abs(ps) < mus[i] * ph) & (one | (vo > 0))
+    out.append((ok, m_stick) + f)
+    return out
+
+
+def _coulomb_both(P, n0, d0, mus, two):
+    """Candidates with both contacts held and sliding (ψ_i = ±μ'_i φ_i)."""
+    fric = [m > 0 for m in mus]
+    out = []
+    for a in (1.0, -1.0):
+        for b in (1.0, -1.0):
+            m1, m2 = mus[0] * a, mus[1] * b
+            M = held_matrix(P.G[0][0], P.G[0][1], P.G[1][0], P.G[1][1],
+                            P.H[0][0], P.H[0][1], P.H[1][0], P.H[1][1], m1, m2)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                p1, p2, good = held_two(*M, n0[:, 0], n0[:, 1])
+            f = (p1, m1 * p1, p2, m2 * p2)
+            _, v1 = _speeds(P, n0, d0, 0, *f)
+            _, v2 = _speeds(P, n0, d0, 1, *f)
+            ok = (two & good & (p1 > 0) & (p2 > 0) & ((a > 0) | fric[0]) & ((b > 0) | fric[1])
+                  & (~fric[0] | (-a * v1 > 0)) & (~fric[1] | (-b * v2 > 0)))
+            out.append((ok, MODE_BOTH) + f)
+    return out
 
 
 def _jam(A, wn, wt, rows, t0, mus):

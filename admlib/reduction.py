@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import kernels as _kernels
+from . import mechanics as _mechanics
 from .geometry import rot2
 from .motion import friction_corners, resolve_corners
 
@@ -67,9 +67,9 @@ def margin(peg, q, t, *, matrix=None) -> np.ndarray:
     """
     E, home = margin_matrix(peg, q) if matrix is None else matrix
     t = np.asarray(t, float)
-    if (_kernels.AVAILABLE and E.ndim == 3 and t.ndim == 4 and t.shape[2] == E.shape[0]
+    if (_mechanics.COMPILED and E.ndim == 3 and t.ndim == 4 and t.shape[2] == E.shape[0]
             and t.shape[3] == 3):
-        return _kernels.margin(E, home, t)           # the same arithmetic, compiled
+        return _mechanics.margin_loops(E, home, t)           # the same arithmetic, compiled
     rate = -(E[..., 0] * t[..., None, 0] + E[..., 1] * t[..., None, 1]
              + E[..., 2] * t[..., None, 2])
     rate = np.where(home, np.inf, rate)

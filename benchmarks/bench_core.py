@@ -132,7 +132,7 @@ def main(argv=None):
     from admlib.contact import analyse
     from admlib.geometry import make_task
     from admlib.selection.problem import Problem, evaluate
-    from admlib import kernels
+    from admlib import mechanics
     t5 = make_task("rect", 5, 0.7)
     an = analyse(t5)
     prob = Problem(t5, an.constraint, an.velocity, t5.mu)
@@ -147,7 +147,7 @@ def main(argv=None):
     med = float(np.median(reps))
     print(f"optimiser batch: 20 candidates × rect AR 5 μ 0.7 ({len(an.constraint)} constraint, "
           f"{len(an.velocity)} velocity configurations), compiled kernels "
-          f"{'on' if kernels.AVAILABLE else 'off (ADMLIB_NUMBA=0)'}")
+          f"{'on' if mechanics.COMPILED else 'off (ADMLIB_NUMBA=0)'}")
     print(f"  problem.evaluate                       median {med * 1e3:8.2f} ms   "
           f"({20 * (len(an.constraint) + len(an.velocity)) / med:.3g} evaluations/s)")
 

@@ -33,8 +33,11 @@ from ..contact import (_config, _contact_params, _flush_angles, _q_single, _thet
 from ..geometry import Task
 from ..invariance import face_segments
 from ..reduction import _cached_matrix, constraint_margins
+from ..mechanics import (contact_products, cramer, denominator, friction_sign, held_matrix,
+                         normal_speed, slide_one, slide_two)
+from ..motion import resolve_corners
 from ..screws import admittance_from_params
-from ..tolerances import SIGN_ZERO
+from ..tolerances import SIGN_ZERO, TIE
 
 __all__ = ["Certificate", "certify", "certify_exchange", "indicators", "cell_at_risk",
            "METHOD"]
@@ -88,10 +91,6 @@ class Certificate:
 # ----------------------------------------------------------------------------
 # The smooth functions whose signs decide the motion
 # ----------------------------------------------------------------------------
-def _d(a, b):
-    return np.einsum("...i,...i->...", a, b)
-
-
 def indicators(A, cs: ConfigSet, t0, frictions, m_min: float, task: Task):
     """Smooth sign-deciding functions and vertex margin excesses at every configuration
     of ``cs`` for one admittance ``A`` (3, 3), one block per friction setting
@@ -99,17 +98,13 @@ def indicators(A, cs: ConfigSet, t0, frictions, m_min: float, task: Task):
     of the same kind (one- or two-contact), NaN where a column does not apply."""
     A = np.asarray(A, float)
     wn, wt, nc = cs.wn, cs.wt, cs.nc
-    An = wn @ A.T                                       # (K, 2, 3): A·w_n,i
-    At = wt @ A.T
-    G = np.einsum("kia,kja->kij", wn, An)              # w_n,i·A·w_n,j
-    H = np.einsum("kia,kja->kij", wn, At)              # w_n,i·A·w_t,j
-    Tn = np.einsum("kia,kja->kij", wt, An)
-    Tt = np.einsum("kia,kja->kij", wt, At)
+    P = contact_products(A[None], wn, wt)
+    G, H, Tn, Tt = ([[x[0] for x in row] for row in M] for M in (P.G, P.H, P.Tn, P.Tt))
     n0 = wn @ t0                                        # (K, 2)
     d0 = wt @ t0
-    s = np.where(d0 > 0, -1.0, 1.0)                     # nominal friction signs
+    s = friction_sign(d0, 0.0, TIE)[0]                  # nominal friction signs
     two = nc == 2
-    E, home = _cached_matrix(task, cs)             # (K, n, 3), (K, n)
+    E, home = _cached_matrix(task, cs)                  # (K, n, 3), (K, n)
     # A single contact's w_n·t0 changing sign needs no refinement of its own: the held
     # motion tends to t0 as φ = −w_n·t0/(w_n·A·w) → 0, so the margin is continuous across
     # it, and the held side's validity is decided by the denominator and sliding columns.
@@ -120,30 +115,27 @@ def indicators(A, cs: ConfigSet, t0, frictions, m_min: float, task: Task):
         ms = mu * s                                     # (K, 2)
         for i in (0, 1):
             o = 1 - i
-            den = G[:, i, i] + ms[:, i] * H[:, i, i]
-            sl = -s[:, i] * (d0[:, i] * den - n0[:, i] * (Tn[:, i, i] + ms[:, i] * Tt[:, i, i]))
-            sep = n0[:, o] * den - n0[:, i] * (G[:, o, i] + ms[:, i] * H[:, o, i])
+            # the held contact's denominator, and its sliding and the other's separation
+            # speeds multiplied by it (mechanics.slide_one, mechanics.normal_speed)
+            den = denominator(G[i][i], H[i][i], ms[:, i])
+            sl = slide_one(d0[:, i], den, -n0[:, i], Tn[i][i], Tt[i][i], ms[:, i], s[:, i])
+            sep = normal_speed(n0[:, o], den, -n0[:, i], G[o][i], H[o][i], ms[:, i])
             use = np.ones(len(nc), bool) if i == 0 else two
             cols += [np.where(use, den, np.nan), np.where(use & (mu[:, i] > 0), sl, np.nan),
                      np.where(two, sep, np.nan)]
-        M11 = G[:, 0, 0] + ms[:, 0] * H[:, 0, 0]
-        M12 = G[:, 0, 1] + ms[:, 1] * H[:, 0, 1]
-        M21 = G[:, 1, 0] + ms[:, 0] * H[:, 1, 0]
-        M22 = G[:, 1, 1] + ms[:, 1] * H[:, 1, 1]
-        det = M11 * M22 - M12 * M21
-        num1 = -M22 * n0[:, 0] + M12 * n0[:, 1]
-        num2 = -M11 * n0[:, 1] + M21 * n0[:, 0]
-        sl1 = -s[:, 0] * (d0[:, 0] * det + num1 * (Tn[:, 0, 0] + ms[:, 0] * Tt[:, 0, 0])
-                          + num2 * (Tn[:, 0, 1] + ms[:, 1] * Tt[:, 0, 1]))
-        sl2 = -s[:, 1] * (d0[:, 1] * det + num1 * (Tn[:, 1, 0] + ms[:, 0] * Tt[:, 1, 0])
-                          + num2 * (Tn[:, 1, 1] + ms[:, 1] * Tt[:, 1, 1]))
+        M = held_matrix(G[0][0], G[0][1], G[1][0], G[1][1], H[0][0], H[0][1], H[1][0], H[1][1],
+                        ms[:, 0], ms[:, 1])
+        det, num1, num2 = cramer(*M, n0[:, 0], n0[:, 1])
+        sl1 = slide_two(d0[:, 0], det, num1, num2, Tn[0][0], Tt[0][0], Tn[0][1], Tt[0][1],
+                        ms[:, 0], ms[:, 1], s[:, 0])
+        sl2 = slide_two(d0[:, 1], det, num1, num2, Tn[1][0], Tt[1][0], Tn[1][1], Tt[1][1],
+                        ms[:, 0], ms[:, 1], s[:, 1])
         cols += [np.where(two, v, np.nan) for v in (det, num1, num2)]
         cols += [np.where(two & (mu[:, 0] > 0), sl1, np.nan),
                  np.where(two & (mu[:, 1] > 0), sl2, np.nan)]
     Q = np.stack(cols, -1)
     # vertex margin excesses of the resolved motion at each friction setting
     ms_all, _ = constraint_margins(A[None], task, cs, task.mu, corners=list(frictions))
-    from ..motion import resolve_corners
     mot = resolve_corners(A[None], wn, wt, nc, t0, np.stack(frictions))
     rate = -np.einsum("kvj,fkj->fkv", E, mot.t[0])      # (F, K, n)
     rate = np.where(home[None], np.nan, rate - m_min)

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import Task, tip_world
+from ..mechanics import contact_products, cramer, held_solution
 from ..motion import contact_wrenches
 from ..tolerances import TOUCH      # a pair touches when |g| ≤ TOUCH with its foot on the edge
 from .pairs import Pairs, expo, task_pairs
@@ -92,37 +93,20 @@ class Stepper:
         """The every-contact-held sliding solution continued through its sign changes,
         with the friction signs −sref fixed: φ (K, 2) (unbounded → ±large) and the
         sliding speeds sref·(w_t·t) (K, 2), continuous event functions for unloading
-        and sticking.  ``t0``: (K, 3) nominal twists (default the task's)."""
-        t0 = self.t0 if t0 is None else t0
-        W = wn - (self.mu * sref)[..., None] * wt
-        AW = W @ self.A.T                                     # (K, 2, 3)
-        M = np.einsum("kia,kja->kij", wn, AW)                 # w_n,i·A·W_j
-        n0 = np.einsum("kia,...a->ki", wn, t0) if t0.ndim == 1 else np.einsum("kia,ka->ki", wn, t0)
-        one = nc == 1
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            p1 = np.where(one, -n0[:, 0] / M[:, 0, 0], 0.0)
-            det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
-            q1 = (-n0[:, 0] * M[:, 1, 1] + n0[:, 1] * M[:, 0, 1]) / det
-            q2 = (-n0[:, 1] * M[:, 0, 0] + n0[:, 0] * M[:, 1, 0]) / det
-        phi = np.stack([np.where(one, p1, q1), np.where(one, 0.0, q2)], -1)
-        phi = np.nan_to_num(phi, nan=-1e300, posinf=1e300, neginf=-1e300)
-        phi = np.clip(phi, -1e150, 1e150)
-        t = t0 + np.einsum("kj,kja->ka", phi, AW)
-        return phi, sref * np.einsum("kja,ka->kj", wt, t)
+        and sticking.  ``t0``: (K, 3) nominal twists (default the task's).  The formula:
+        :func:`admlib.mechanics.held_solution`."""
+        return held_solution(self.A, self.t0 if t0 is None else t0, self.mu, wn, wt, nc, sref)
 
     def stick_solution(self, wn, wt, t0):
         """One sticking contact (slot 0): normal force φ and friction ψ (K,) with
         w_n·t = w_t·t = 0, continued through sign changes (singular → φ = −large)."""
-        w, v = wn[:, 0], wt[:, 0]
-        Aw, Av = w @ self.A.T, v @ self.A.T
-        G, H = (w * Aw).sum(1), (w * Av).sum(1)
-        Tn, Tt = (v * Aw).sum(1), (v * Av).sum(1)
-        n0, d0 = (w * t0).sum(1), (v * t0).sum(1)
-        det = G * Tt - H * Tn
+        P = contact_products(self.A[None], wn[:, :1], wt[:, :1])       # admlib.mechanics
+        n0, d0 = (wn[:, 0] * t0).sum(1), (wt[:, 0] * t0).sum(1)
+        det, u1, u2 = cramer(P.G[0][0][0], P.H[0][0][0], P.Tn[0][0][0], P.Tt[0][0][0], n0, d0)
         ok = np.abs(det) > 1e-300
         ds = np.where(ok, det, 1.0)
-        phi = np.where(ok, (-n0 * Tt + d0 * H) / ds, -1e150)
-        psi = np.where(ok, (-d0 * G + n0 * Tn) / ds, 0.0)
+        phi = np.where(ok, u1 / ds, -1e150)
+        psi = np.where(ok, u2 / ds, 0.0)
         return np.clip(phi, -1e150, 1e150), np.clip(psi, -1e150, 1e150)
 
     def motion(self, q, held, nc, stick, sref):
