@@ -34,24 +34,24 @@ strictly inside its edge.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .configs import ConfigSet, Contact, parse_state
-from .feasibility import TOL, _minimise, _refine, feasibility, is_feasible
+from .feasibility import TOL, feasibility, is_feasible, refine_brackets
 from .geometry import Task
-from .tolerances import EMPTY, ON_EDGE, PARALLEL, STRAIGHT, TOUCH, VERTEX_VERTEX
+from .pair_geometry import (CLUSTER, candidates, flush_angles, pair_params, single_pose,
+                            single_theta_range, theta_range, two_point_feasibility,
+                            two_point_pose)
+from .tolerances import TOUCH
 
 __all__ = ["TOL", "N_PIECES", "ContactState", "Analysis", "enumerate_states",
            "constraint_extremals", "velocity_extremals", "certification_grid", "analyse",
-           "feasibility", "is_feasible", "single_theta_range"]
+           "feasibility", "is_feasible", "single_theta_range", "state_config", "grid_points"]
 
 N_PIECES = 13       # thesis DP_constant
 _ND = 17            # coarse δ rows (plus the two edge ends)
-_NT = 25            # uniform θ samples per row (plus flush angles and clusters)
-_CLUSTER = (1e-9, 1e-7, 1e-5, 1e-4, 1e-3)
 _SUB = 2            # interior δ samples per piece
 
 
@@ -84,242 +84,19 @@ class ContactState:
 
 
 # ----------------------------------------------------------------------------
-# Contact parameters: (x, y) = A + δ·B − R(θ)·(C + δ·D)
-# ----------------------------------------------------------------------------
-def _angle_interval(e, w, lo, hi):
-    """θ ∈ [lo, hi] with cross(e, R(θ)·w) ≥ 0, as (a, b) (a > b when empty)."""
-    s = math.atan2(w[1], w[0]) - math.atan2(e[1], e[0])
-    s = (s + math.pi) % (2 * math.pi) - math.pi
-    a1, b1 = max(lo, -s), min(hi, math.pi - s)
-    a2, b2 = lo, min(hi, -math.pi - s)
-    a3, b3 = max(lo, math.pi - s + math.pi), hi   # θ + s ≥ 2π (never within ±π/2)
-    for a, b in ((a1, b1), (a2, b2), (a3, b3)):
-        if a <= b:
-            return a, b
-    return 1.0, -1.0
-
-
-@dataclass(frozen=True, eq=False)
-class _Params:
-    contacts: tuple
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    length: np.ndarray
-    tl: np.ndarray
-    th: np.ndarray
-
-
-def _edge(poly, k):
-    a = poly[k]
-    b = poly[(k + 1) % len(poly)]
-    return a, b - a
-
-
-def _contact_params(task: Task, contacts) -> _Params:
-    b0, b1 = task.bounds.theta
-    A, B, C, D, ln, tl, th = [], [], [], [], [], [], []
-    peg, fx = task.peg, task.fixed
-    for c in contacts:
-        if c.kind == "VE":
-            a = fx[c.fixed]
-            v, d = _edge(peg, c.peg)
-            L = float(np.hypot(*d))
-            u = d / L
-            e_in = a - fx[c.fixed - 1]
-            e_out = fx[(c.fixed + 1) % len(fx)] - a
-            conds = [(-e_in, u), (e_out, u)]
-            A.append(a); B.append((0.0, 0.0)); C.append(v); D.append(u)
-        else:
-            a1, e = _edge(fx, c.fixed)
-            L = float(np.hypot(*e))
-            v = peg[c.peg]
-            conds = [(e, peg[c.peg - 1] - v), (e, peg[(c.peg + 1) % len(peg)] - v)]
-            A.append(a1); B.append(e / L); C.append(v); D.append((0.0, 0.0))
-        lo, hi = b0, b1
-        for ee, w in conds:
-            a_, b_ = _angle_interval(ee, w, b0, b1)
-            lo, hi = max(lo, a_), min(hi, b_)
-        ln.append(L); tl.append(lo); th.append(hi)
-    arr = lambda x: np.array(x, float).reshape(-1, 2)
-    return _Params(tuple(contacts), arr(A), arr(B), arr(C), arr(D), np.array(ln),
-                   np.array(tl), np.array(th))
-
-
-def _candidates(task: Task) -> tuple:
-    """Candidate contacts: every Vi-Ej with a convex fixed vertex, every Ei-Vj, whose
-    local non-penetration θ interval is not empty (ends are the flush angles)."""
-    fx = task.fixed
-    out = []
-    for i in range(len(fx)):
-        e_in = fx[i] - fx[i - 1]
-        e_out = fx[(i + 1) % len(fx)] - fx[i]
-        if e_in[0] * e_out[1] - e_in[1] * e_out[0] < -STRAIGHT:   # convex corner of the solid
-            out += [Contact("VE", i, j) for j in range(len(task.peg))]
-    out += [Contact("EV", i, j) for i in range(len(fx)) for j in range(len(task.peg))]
-    p = _contact_params(task, out)
-    keep = p.th - p.tl > EMPTY
-    return tuple(c for c, k in zip(out, keep) if k)
-
-
-def _flush_angles(task: Task) -> np.ndarray:
-    """θ within the bounds at which some peg edge is parallel to some fixed edge."""
-    b0, b1 = task.bounds.theta
-    pe = np.roll(task.peg, -1, 0) - task.peg
-    fe = np.roll(task.fixed, -1, 0) - task.fixed
-    ap = np.arctan2(pe[:, 1], pe[:, 0])
-    af = np.arctan2(fe[:, 1], fe[:, 0])
-    d = (af[None, :] - ap[:, None]).ravel()
-    out = []
-    for k in (-1, 0, 1):
-        t = (d + k * math.pi + math.pi) % (2 * math.pi) - math.pi
-        out.append(t[(t >= b0) & (t <= b1)])
-    return np.unique(np.concatenate(out + [np.array([0.0]) if b0 <= 0 <= b1 else np.zeros(0)]))
-
-
-def _q_single(p: _Params, ci, delta, theta):
-    ci, delta, theta = np.broadcast_arrays(ci, delta, theta)
-    c, s = np.cos(theta), np.sin(theta)
-    w = p.C[ci] + delta[..., None] * p.D[ci]
-    rw = np.stack([c * w[..., 0] - s * w[..., 1], s * w[..., 0] + c * w[..., 1]], -1)
-    xy = p.A[ci] + delta[..., None] * p.B[ci] - rw
-    return np.concatenate([xy, theta[..., None]], -1)
-
-
-def _f_single(task, p, ci, delta, theta):
-    return feasibility(task, _q_single(p, ci, delta, theta))
-
-
-def _two_point(p: _Params, i1, i2, theta):
-    """q and (δ1, δ2) of two contacts held together at θ (NaN where parallel)."""
-    i1, i2, theta = np.broadcast_arrays(i1, i2, theta)
-    c, s = np.cos(theta), np.sin(theta)
-
-    def rot(v):
-        return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
-
-    b1 = p.A[i1] - rot(p.C[i1]); d1 = p.B[i1] - rot(p.D[i1])
-    b2 = p.A[i2] - rot(p.C[i2]); d2 = p.B[i2] - rot(p.D[i2])
-    r = b2 - b1                                   # δ1·d1 − δ2·d2 = r
-    det = -d1[..., 0] * d2[..., 1] + d1[..., 1] * d2[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x1 = (-r[..., 0] * d2[..., 1] + r[..., 1] * d2[..., 0]) / det
-        x2 = (d1[..., 0] * r[..., 1] - d1[..., 1] * r[..., 0]) / det
-    bad = np.abs(det) < PARALLEL
-    x1 = np.where(bad, np.nan, x1); x2 = np.where(bad, np.nan, x2)
-    xy = b1 + x1[..., None] * d1
-    return np.concatenate([xy, theta[..., None]], -1), np.stack([x1, x2], -1)
-
-
-def _f_two(task, p, i1, i2, theta, strict=False):
-    q, dl = _two_point(p, i1, i2, theta)
-    f = feasibility(task, q)
-    L1, L2 = p.length[i1], p.length[i2]
-    with np.errstate(invalid="ignore"):
-        if strict:      # strictly inside both edges (vertex-vertex is not a state)
-            e1, e2 = VERTEX_VERTEX * L1, VERTEX_VERTEX * L2
-            out = ((dl[..., 0] <= e1) | (dl[..., 0] >= L1 - e1) | (dl[..., 1] <= e2)
-                   | (dl[..., 1] >= L2 - e2))
-        else:
-            e = ON_EDGE
-            out = ((dl[..., 0] < -e) | (dl[..., 0] > L1 + e) | (dl[..., 1] < -e)
-                   | (dl[..., 1] > L2 + e))
-    return np.where(out | ~np.isfinite(dl).all(-1), np.inf, f)
-
-
-# ----------------------------------------------------------------------------
-# θ range of a single state at given δ
-# ----------------------------------------------------------------------------
-def _lipschitz(task: Task) -> float:
-    """A bound on |∂f/∂θ| along a contact: twice the fixed part's bounding-box diagonal
-    plus the peg's diameter (points of the overlap move at most that fast)."""
-    fx, pg = task.fixed, task.peg
-    return 2.0 * (float(np.hypot(*np.ptp(fx, 0))) + float(np.hypot(*np.ptp(pg, 0))) + 1.0)
-
-
-def _theta_grid(p: _Params, ci, flush):
-    """Per-row sorted θ grid over the contact's local interval: uniform, clustered at
-    the ends and the flush angles."""
-    tl, th = p.tl[ci], p.th[ci]
-    u = np.linspace(0, 1, _NT)
-    g = [tl[:, None] + (th - tl)[:, None] * u]
-    cl = np.array(_CLUSTER)
-    g += [np.minimum(tl[:, None] + cl, th[:, None]), np.maximum(th[:, None] - cl, tl[:, None])]
-    if len(flush):
-        fl = np.clip(flush[None, :], tl[:, None], th[:, None])
-        g += [fl, np.clip(fl - 1e-7, tl[:, None], th[:, None]),
-              np.clip(fl + 1e-7, tl[:, None], th[:, None])]
-    return np.sort(np.concatenate(g, 1), 1)
-
-
-def _theta_range(task, p, ci, delta, flush, refine=True, seed_fallback=True, bis=30):
-    """Feasible θ range at each (contact ci, δ) row: (has, θlo, θhi), boundaries to ~1e-12.
-
-    Rows whose grid has no feasible sample get a minimisation of f over θ around the best
-    sample (catches the thin sets near a pinch)."""
-    ci = np.asarray(ci, int); delta = np.asarray(delta, float)
-    N = len(ci)
-    G = _theta_grid(p, ci, flush)
-    f = _f_single(task, p, ci[:, None], delta[:, None], G)
-    ok = f <= 0
-    has = ok.any(1)
-    r = np.arange(N)
-    ilo = np.where(has, ok.argmax(1), 0)
-    ihi = np.where(has, G.shape[1] - 1 - ok[:, ::-1].argmax(1), 0)
-    tlo, thi = G[r, ilo].copy(), G[r, ihi].copy()
-    blo = np.where(ilo > 0, G[r, np.maximum(ilo - 1, 0)], tlo)    # infeasible neighbours
-    bhi = np.where(ihi < G.shape[1] - 1, G[r, np.minimum(ihi + 1, G.shape[1] - 1)], thi)
-    if seed_fallback and (~has).any():
-        idx = np.nonzero(~has)[0]
-        j = np.argmin(f[idx], 1)
-        lo = G[idx, np.maximum(j - 1, 0)]
-        hi = G[idx, np.minimum(j + 1, G.shape[1] - 1)]
-        fun = lambda x, k: _f_single(task, p, ci[idx][k, None], delta[idx][k, None], x)
-        found, xb = _minimise(fun, lo, hi, _lipschitz(task))
-        has[idx] = found
-        tlo[idx] = thi[idx] = xb
-        blo[idx], bhi[idx] = lo, hi
-    if refine and has.any():
-        idx = np.nonzero(has)[0]
-        cc = np.concatenate([ci[idx], ci[idx]])
-        dd = np.concatenate([delta[idx], delta[idx]])
-        a = np.concatenate([tlo[idx], thi[idx]])
-        b = np.concatenate([blo[idx], bhi[idx]])
-        pred = lambda x, live: _f_single(task, p, cc[live, None], dd[live, None], x) <= 0
-        a, _ = _refine(pred, a, b, iters=bis, m=1)
-        tlo[idx], thi[idx] = a[:len(idx)], a[len(idx):]
-    return has, tlo, thi
-
-
-def single_theta_range(task: Task, state_id: str, delta):
-    """Feasible θ range of a single state at each δ: (has, θlo, θhi) arrays.
-
-    >>> from admlib.geometry import rect_task
-    >>> has, lo, hi = single_theta_range(rect_task(6), "E4-V3", [1.0, 3.0])
-    >>> has.tolist(), hi.tolist()
-    ([True, True], [0.0, 0.0])
-    """
-    (c,) = parse_state(task, state_id)
-    p = _contact_params(task, [c])
-    d = np.atleast_1d(np.asarray(delta, float))
-    return _theta_range(task, p, np.zeros(len(d), int), d, _flush_angles(task))
-
-
-# ----------------------------------------------------------------------------
 # Enumeration
 # ----------------------------------------------------------------------------
 def _single_states(task):
-    cands = _candidates(task)
+    cands = candidates(task)
     if not cands:
         return [], None, []
-    p = _contact_params(task, cands)
-    flush = _flush_angles(task)
+    p = pair_params(task, cands)
+    flush = flush_angles(task)
     C = len(cands)
     u = np.concatenate([[0.0, 1e-7], (np.arange(_ND) + 0.5) / _ND, [1 - 1e-7, 1.0]])
     ci = np.repeat(np.arange(C), len(u))
     dl = (p.length[:, None] * u[None, :]).ravel()
-    has, _, _ = _theta_range(task, p, ci, dl, flush, refine=False, seed_fallback=False)
+    has, _, _ = theta_range(task, p, ci, dl, flush, refine=False, seed_fallback=False)
     has = has.reshape(C, len(u))
     exist = np.nonzero(has[:, 1:-1].any(1))[0]
     if len(exist) == 0:
@@ -327,7 +104,7 @@ def _single_states(task):
     # rows of the existing states again, now with the thin-set search (a grid miss next
     # to the outermost hit must not be taken for the δ end)
     ce = np.repeat(exist, len(u))
-    h2, _, _ = _theta_range(task, p, ce, (p.length[exist][:, None] * u[None, :]).ravel(),
+    h2, _, _ = theta_range(task, p, ce, (p.length[exist][:, None] * u[None, :]).ravel(),
                             flush, refine=False)
     has[exist] = h2.reshape(len(exist), len(u))
     # --- δ ends: bracket between the outermost feasible row and its infeasible neighbour
@@ -344,10 +121,10 @@ def _single_states(task):
 
     def pred(x, live):
         n, m = x.shape
-        h, _, _ = _theta_range(task, p, np.repeat(cc[live], m), x.ravel(), flush, refine=False)
+        h, _, _ = theta_range(task, p, np.repeat(cc[live], m), x.ravel(), flush, refine=False)
         return h.reshape(n, m)
 
-    a, _ = _refine(pred, a, b, iters=31, m=1)
+    a, _ = refine_brackets(pred, a, b, iters=31, m=1)
     E = len(exist)
     dmin, dmax = a[:E], a[E:]
     # --- θ ranges on the 13 pieces (+ interior samples), interior extrema refined
@@ -355,7 +132,7 @@ def _single_states(task):
     s = np.linspace(0, 1, nsub)
     D = dmin[:, None] + (dmax - dmin)[:, None] * s[None, :]
     cis = np.repeat(exist, nsub)
-    h, lo, hi = _theta_range(task, p, cis, D.ravel(), flush)
+    h, lo, hi = theta_range(task, p, cis, D.ravel(), flush)
     h, lo, hi = h.reshape(E, nsub), lo.reshape(E, nsub), hi.reshape(E, nsub)
     span = _SUB + 1
     # best sample per (state, piece, side) -> bracket for a multi-section search
@@ -383,7 +160,7 @@ def _single_states(task):
         t = np.linspace(0, 1, m)
         for it in range(12):
             x = a_[:, None] + (b_ - a_)[:, None] * t
-            hh, ll, uu = _theta_range(task, p, np.repeat(ce, m), x.ravel(), flush,
+            hh, ll, uu = theta_range(task, p, np.repeat(ce, m), x.ravel(), flush,
                                       bis=16 if it < 11 else 30)
             v = np.where(side[:, None] == 0, ll.reshape(-1, m), -uu.reshape(-1, m))
             v = np.where(hh.reshape(-1, m), v, np.inf)
@@ -441,12 +218,12 @@ def _two_point_states(task, p, singles, flush, n_grid=161):
     lo = np.array([x[2] for x in pairs]); hi = np.array([x[3] for x in pairs])
     u = np.linspace(0, 1, n_grid)
     g = [lo[:, None] + (hi - lo)[:, None] * u]
-    cl = np.array(_CLUSTER)
+    cl = np.array(CLUSTER)
     g += [np.minimum(lo[:, None] + cl, hi[:, None]), np.maximum(hi[:, None] - cl, lo[:, None])]
     if len(flush):
         g.append(np.clip(flush[None, :], lo[:, None], hi[:, None]))
     G = np.sort(np.concatenate(g, 1), 1)
-    ok = _f_two(task, p, i1[:, None], i2[:, None], G, strict=True) <= 0
+    ok = two_point_feasibility(task, p, i1[:, None], i2[:, None], G, strict=True) <= 0
     # runs of feasible samples -> arcs; bracket each end
     runs = []
     for r in range(P):
@@ -465,9 +242,9 @@ def _two_point_states(task, p, singles, flush, n_grid=161):
     RR = np.concatenate([R, R])
 
     def pred(x, live):
-        return _f_two(task, p, i1[RR[live], None], i2[RR[live], None], x) <= 0
+        return two_point_feasibility(task, p, i1[RR[live], None], i2[RR[live], None], x) <= 0
 
-    a, _ = _refine(pred, a, b)
+    a, _ = refine_brackets(pred, a, b)
     n = len(runs)
     by_pair = {}
     for j in range(n):
@@ -475,7 +252,7 @@ def _two_point_states(task, p, singles, flush, n_grid=161):
     for r, arcs in by_pair.items():
         arcs = sorted(arcs)
         th = np.concatenate([np.linspace(x0, x1, 81) for x0, x1 in arcs])
-        _, dl = _two_point(p, i1[r], i2[r], th)
+        _, dl = two_point_pose(p, i1[r], i2[r], th)
         c1, c2 = p.contacts[i1[r]], p.contacts[i2[r]]
         delta = tuple((float(np.nanmin(dl[:, j])), float(np.nanmax(dl[:, j]))) for j in (0, 1))
         out.append(ContactState(f"{c1.id} {c2.id}", "two-point", delta,
@@ -528,15 +305,15 @@ def _build(task, ids, qs, use):
     return ConfigSet.from_ids(task, [ids[k] for k in keep], q[keep], use)
 
 
-def _config(task, s: ContactState, delta, theta):
+def state_config(task, s: ContactState, delta, theta):
     """q of state s at (δ, θ) (two-point: at θ), by the same arithmetic that the
     feasibility search used, so a point found feasible stays feasible bit for bit."""
     cs = parse_state(task, s.id)
-    p = _contact_params(task, cs)
+    p = pair_params(task, cs)
     theta = np.asarray(theta, float)
     if s.kind == "single":
-        return _q_single(p, np.zeros(theta.shape, int), np.asarray(delta, float), theta)
-    return _two_point(p, 0, 1, theta)[0]
+        return single_pose(p, np.zeros(theta.shape, int), np.asarray(delta, float), theta)
+    return two_point_pose(p, 0, 1, theta)[0]
 
 
 def constraint_extremals(task: Task, states) -> ConfigSet:
@@ -555,11 +332,11 @@ def constraint_extremals(task: Task, states) -> ConfigSet:
                 for d in (d0, d1):
                     for t in (t0, t1):
                         ids.append(s.id)
-                        qs.append(_config(task, s, d, t))
+                        qs.append(state_config(task, s, d, t))
         else:
             for t0, t1 in s.arcs:
                 th = np.linspace(t0, t1, N_PIECES + 1)
-                q = _config(task, s, None, th)
+                q = state_config(task, s, None, th)
                 ids += [s.id] * len(th)
                 qs += list(q)
     return _build(task, ids, qs, "constraint")
@@ -575,12 +352,12 @@ def velocity_extremals(task: Task, states) -> ConfigSet:
             for d, t0, t1 in s.ends:
                 for t in (t0, t1):
                     ids.append(s.id)
-                    qs.append(_config(task, s, d, t))
+                    qs.append(state_config(task, s, d, t))
         else:
             for t0, t1 in s.arcs:
                 for t in (t0, t1):
                     ids.append(s.id)
-                    qs.append(_config(task, s, None, t))
+                    qs.append(state_config(task, s, None, t))
     keep = [k for k, q in enumerate(qs) if q[1] > task.y_assembled + TOUCH]
     return _build(task, [ids[k] for k in keep], [qs[k] for k in keep], "velocity")
 
@@ -589,18 +366,18 @@ def grid_points(task: Task, s: ContactState, n_delta: int, n_theta: int, n_two: 
                 flush=None) -> np.ndarray:
     """The grid of one state, feasible or not, (N, 3): n_delta δ rows of a single state,
     each with n_theta θ over that row's feasible θ range; n_two θ per two-point arc."""
-    flush = _flush_angles(task) if flush is None else flush
+    flush = flush_angles(task) if flush is None else flush
     if s.kind == "single":
         (c,) = parse_state(task, s.id)
-        p = _contact_params(task, [c])
+        p = pair_params(task, [c])
         d = np.linspace(s.delta[0][0], s.delta[0][1], n_delta)
-        has, lo, hi = _theta_range(task, p, np.zeros(n_delta, int), d, flush)
+        has, lo, hi = theta_range(task, p, np.zeros(n_delta, int), d, flush)
         d, lo, hi = d[has], lo[has], hi[has]
         t = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n_theta)
         dd = np.broadcast_to(d[:, None], t.shape)
-        return _q_single(p, np.zeros(t.shape, int), dd, t).reshape(-1, 3)
+        return single_pose(p, np.zeros(t.shape, int), dd, t).reshape(-1, 3)
     th = np.concatenate([np.linspace(a, b, n_two) for a, b in s.arcs])
-    return np.atleast_2d(_config(task, s, None, th))
+    return np.atleast_2d(state_config(task, s, None, th))
 
 
 def certification_grid(task: Task, states, n_delta: int = 41, n_theta: int = 21,
@@ -611,7 +388,7 @@ def certification_grid(task: Task, states, n_delta: int = 41, n_theta: int = 21,
     if n_delta < 2 or n_theta < 2 or n_two < 2:
         raise ValueError(f"grid sizes must be ≥ 2, got {n_delta}, {n_theta}, {n_two}")
     ids, qs = [], []
-    flush = _flush_angles(task)
+    flush = flush_angles(task)
     for s in states:
         q = grid_points(task, s, n_delta, n_theta, n_two, flush)
         q = q[is_feasible(task, q)]

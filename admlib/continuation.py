@@ -146,7 +146,8 @@ def scan_grid(task: Task, states, factor: int = 10) -> ConfigSet:
     feasible points only, duplicates within a state dropped.  Depends on the task's
     geometry only, so the records of one shape and AR (every μ, both objectives, both
     variants) share it."""
-    from .contact import _flush_angles, grid_points, is_feasible
+    from .contact import grid_points, is_feasible
+    from .pair_geometry import flush_angles as _flush_angles
     n_delta, n_theta, n_two = 41 * factor, 21 * factor, 81 * factor
     flush = _flush_angles(task)
     ids, qs = [], []

@@ -19,7 +19,7 @@ from .geometry import Task, bound_violation
 from .penetration import penetration_depth
 from .tolerances import TOUCH
 
-__all__ = ["TOL", "feasibility", "is_feasible"]
+__all__ = ["TOL", "feasibility", "is_feasible", "refine_brackets", "minimise_bracketed"]
 
 TOL = TOUCH         # penetration depth that still counts as touching
 _M = 15             # points per multi-section step
@@ -55,7 +55,7 @@ def is_feasible(task: Task, q) -> np.ndarray:
 # ----------------------------------------------------------------------------
 # Multi-section search
 # ----------------------------------------------------------------------------
-def _refine(pred, a, b, iters=9, m=_M):
+def refine_brackets(pred, a, b, iters=9, m=_M):
     """Shrink brackets [a (pred True), b (pred False)] by (m+1)^iters, keeping a True.
 
     ``pred(x)`` takes x of shape (N, m) (one row per bracket) and returns bools."""
@@ -77,7 +77,7 @@ def _refine(pred, a, b, iters=9, m=_M):
     return a, b
 
 
-def _minimise(fun, lo, hi, lip=np.inf, iters=16, m=7):
+def minimise_bracketed(fun, lo, hi, lip=np.inf, iters=16, m=7):
     """Multi-section minimisation of fun over [lo, hi] per row; stops rows at f ≤ 0,
     and rows whose best value exceeds ``lip`` × bracket width (fun is ``lip``-Lipschitz,
     so no point of the bracket can reach 0).

@@ -28,7 +28,9 @@ from __future__ import annotations
 import numpy as np
 
 from .configs import ConfigSet, parse_state
-from .contact import N_PIECES, _contact_params, _q_single, feasibility
+from .contact import N_PIECES, feasibility
+from .pair_geometry import pair_params as _contact_params
+from .pair_geometry import single_pose as _q_single
 from .geometry import Task
 
 __all__ = ["FACES", "FACE_TOL", "face_rows", "face_rates", "face_extremals", "face_segments",

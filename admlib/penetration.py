@@ -57,8 +57,10 @@ def polygon_distance(X, poly):
 
 def _sat_prep(task):
     """The constant parts of the separating-axis test, cached on the task: the fixed
-    triangles' normals and projections (world), the peg's normals and projections (body)."""
-    if "penetration.sat" not in task._cache:
+    triangles' normals and projections (world), the peg's normals and projections (body),
+    keyed by both polygons."""
+    key = ("penetration.sat", task.peg.tobytes(), task.fixed.tobytes())
+    if key not in task._cache:
         T = task.triangles
         et = np.roll(T, -1, axis=1) - T
         nt = np.stack([et[..., 1], -et[..., 0]], -1)
@@ -69,9 +71,9 @@ def _sat_prep(task):
         npg = np.stack([e[:, 1], -e[:, 0]], -1)
         npg /= np.linalg.norm(npg, axis=-1, keepdims=True)
         pp = npg @ P.T
-        task._cache["penetration.sat"] = (T, nt.reshape(-1, 2), tt.min(-1).ravel(),
+        task._cache[key] = (T, nt.reshape(-1, 2), tt.min(-1).ravel(),
                                           tt.max(-1).ravel(), npg, pp.min(1), pp.max(1))
-    return task._cache["penetration.sat"]
+    return task._cache[key]
 
 
 def penetration_depth(task, q) -> np.ndarray:

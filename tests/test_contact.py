@@ -334,3 +334,24 @@ def test_analyse_is_cached():
     t = rect_task(4)
     assert C.analyse(t) is C.analyse(t)
     assert C.analyse(t, two_point=False) is not C.analyse(t)
+
+
+def test_the_certificate_memo_follows_the_task_geometry():
+    """A task made by dataclasses.replace shares its cache dict with the original: the
+    certificate's memo of θ ranges is keyed by the geometry and bounds (issue 18, item
+    19), so a task with narrower θ bounds gets its own ranges, as a fresh task does."""
+    import dataclasses
+
+    from admlib.geometry import Bounds
+    from admlib.selection.certify import certify
+    task = rect_task(6)
+    states = [s for s in C.analyse(task).states if s.id in ("E4-V3", "E3-V3")]
+    A = np.diag([1.0, 0.5, 0.2])
+    certify(task, A, states, n_delta=5, n_theta=3, max_points=2000)    # fills the memo
+    narrow = Bounds(theta=0.03)
+    shared = dataclasses.replace(task, bounds=narrow)
+    assert shared._cache is task._cache
+    a = certify(shared, A, states, n_delta=5, n_theta=3, max_points=2000)
+    b = certify(rect_task(6, bounds=narrow), A, states, n_delta=5, n_theta=3, max_points=2000)
+    assert np.abs(a.points.q[:, 2]).max() <= 0.03 + 1e-12
+    assert np.array_equal(a.points.q, b.points.q) and np.array_equal(a.margin, b.margin)

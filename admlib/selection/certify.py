@@ -28,8 +28,8 @@ import time
 import numpy as np
 
 from ..configs import ConfigSet, parse_state
-from ..contact import (_config, _contact_params, _flush_angles, _q_single, _theta_range,
-                       is_feasible)
+from ..contact import is_feasible, state_config
+from ..pair_geometry import flush_angles, pair_params, single_pose, theta_range
 from ..geometry import Task
 from ..invariance import face_segments
 from ..reduction import _cached_matrix, constraint_margins
@@ -177,6 +177,15 @@ def _frictions(mu: float, K: int, two: bool):
     return [np.tile([a, b], (K, 1)) for a in g for b in g]
 
 
+def _theta_memo_key(task, st):
+    """The key of a single state's memo of θ ranges by δ fraction u: everything the
+    ranges depend on, the task's polygons, bounds and assembled height (a task made by
+    ``dataclasses.replace`` shares its cache dict with the original), the state and its
+    δ range.  A, t0 and the frictions do not enter the θ ranges."""
+    return ("certify.theta_range", task.peg.tobytes(), task.fixed.tobytes(), task.bounds,
+            task.y_assembled, st.id, tuple(st.delta[0]))
+
+
 class _Evaluator:
     """Evaluates points of one state (memoised), returning indicator rows and margins."""
 
@@ -277,7 +286,7 @@ def certify(task: Task, A, states, *, n_delta: int = 21, n_theta: int = 11, n_tw
     work (a state that reaches it is reported as incomplete)."""
     A = np.asarray(A, float)
     mmin = task.margin_min
-    flush = _flush_angles(task)
+    flush = flush_angles(task)
     sets, margins = [], []
     stats = {"method": METHOD, "points": 0, "states": 0, "incomplete": [], "max_levels": 0}
     for st in states:
@@ -285,7 +294,7 @@ def certify(task: Task, A, states, *, n_delta: int = 21, n_theta: int = 11, n_tw
         ev = _Evaluator(task, A, st.id, two, mmin)
         if two:
             for a, b in st.arcs:
-                qf = lambda th, st=st: _config(task, st, None, th)
+                qf = lambda th, st=st: state_config(task, st, None, th)
                 pts, lev, ok = _refine_1d(ev, qf, a, b, n_two, min_width, max_points)
                 stats["points"] += pts
                 stats["max_levels"] = max(stats["max_levels"], lev)
@@ -293,16 +302,16 @@ def certify(task: Task, A, states, *, n_delta: int = 21, n_theta: int = 11, n_tw
                     stats["incomplete"].append(st.id)
         else:
             (c,) = parse_state(task, st.id)
-            p = _contact_params(task, [c])
+            p = pair_params(task, [c])
             d0, d1 = st.delta[0]
-            memo = task._cache.setdefault(("certify.theta_range", st.id), {})
+            memo = task._cache.setdefault(_theta_memo_key(task, st), {})
 
             def qfun(UU, SS, p=p, d0=d0, d1=d1, memo=memo):
                 keys = np.round(UU, 14)
                 new = [k for k in np.unique(keys) if k not in memo]
                 if new:
                     dn = d0 + np.array(new) * (d1 - d0)
-                    has, lo, hi = _theta_range(task, p, np.zeros(len(dn), int), dn, flush)
+                    has, lo, hi = theta_range(task, p, np.zeros(len(dn), int), dn, flush)
                     for k, h, l_, u_ in zip(new, has, lo, hi):
                         memo[k] = (h, l_, u_)
                 h = np.array([memo[k][0] for k in keys])
@@ -310,7 +319,7 @@ def certify(task: Task, A, states, *, n_delta: int = 21, n_theta: int = 11, n_tw
                 hi = np.array([memo[k][2] for k in keys])
                 dd = d0 + UU * (d1 - d0)
                 th = lo + SS * (hi - lo)
-                q = _q_single(p, np.zeros(len(UU), int), dd, th).reshape(-1, 3)
+                q = single_pose(p, np.zeros(len(UU), int), dd, th).reshape(-1, 3)
                 ok = h & is_feasible(task, q)
                 return q, ok
 
@@ -361,7 +370,7 @@ def _spread(task, bad: ConfigSet, states):
         for a, b in st.arcs:
             t = th[(th >= a) & (th <= b)]
             if len(t):
-                qq = np.atleast_2d(_config(task, st, None, t))
+                qq = np.atleast_2d(state_config(task, st, None, t))
                 ids += [sid] * len(qq)
                 qs += list(qq)
     if not ids:

@@ -24,8 +24,8 @@ import numpy as np
 
 from ..configs import Contact
 from ..geometry import Task
+from ..pair_geometry import convex_corners, pair_params
 from ..penetration import polygon_distance
-from ..tolerances import STRAIGHT
 
 __all__ = ["Pairs", "task_pairs", "expo", "state_id"]
 
@@ -143,35 +143,23 @@ class Pairs:
 
 def task_pairs(task: Task) -> Pairs:
     """All candidate pairs of a task (cached on it): Vi-Ej for every convex fixed vertex
-    and every peg edge, Ei-Vj for every fixed edge and every peg vertex."""
-    key = "simulate.pairs"
+    and every peg edge, Ei-Vj for every fixed edge and every peg vertex, their edges and
+    vertices from :func:`admlib.pair_geometry.pair_params`."""
+    key = ("simulate.pairs", task.peg.tobytes(), task.fixed.tobytes())
     if key in task._cache:
         return task._cache[key]
     fx, pg = task.fixed, task.peg
-    nf, npg = len(fx), len(pg)
-    contacts, base, u, ln, pt, ev, vx, corners = [], [], [], [], [], [], [], []
-    for i in range(nf):
-        e_in, e_out = fx[i] - fx[i - 1], fx[(i + 1) % nf] - fx[i]
-        if e_in[0] * e_out[1] - e_in[1] * e_out[0] >= -STRAIGHT:
-            continue                                       # reflex corner of the solid
-        for j in range(npg):
-            d = pg[(j + 1) % npg] - pg[j]
-            L = float(np.hypot(*d))
-            contacts.append(Contact("VE", i, j))
-            base.append(pg[j]); u.append(d / L); ln.append(L); pt.append(fx[i]); ev.append(False)
-            vx.append(len(corners))
-        corners.append(fx[i])
-    for i in range(nf):
-        d = fx[(i + 1) % nf] - fx[i]
-        L = float(np.hypot(*d))
-        for j in range(npg):
-            contacts.append(Contact("EV", i, j))
-            base.append(fx[i]); u.append(d / L); ln.append(L); pt.append(pg[j]); ev.append(True)
-            vx.append(j)
-    arr = lambda v: np.array(v, float).reshape(-1, 2)
-    pr = Pairs(tuple(contacts), tuple(c.id for c in contacts), np.array(ev, bool), arr(base),
-               arr(u), np.array(ln), arr(pt), np.array(vx, int), np.array(pg, float),
-               np.array(fx, float), arr(corners))
+    corner = convex_corners(fx)
+    contacts = ([Contact("VE", i, j) for i in corner for j in range(len(pg))]
+                + [Contact("EV", i, j) for i in range(len(fx)) for j in range(len(pg))])
+    p = pair_params(task, contacts)                  # the pair geometry, written once
+    ev = np.array([c.kind == "EV" for c in contacts], bool)
+    e = ev[:, None]
+    vx = np.array([c.peg if c.kind == "EV" else corner.index(c.fixed) for c in contacts], int)
+    pr = Pairs(tuple(contacts), tuple(c.id for c in contacts), ev, np.where(e, p.A, p.C),
+               np.where(e, p.B, p.D), p.length, np.where(e, p.C, p.A), vx,
+               np.array(pg, float), np.array(fx, float),
+               np.array(fx, float)[corner].reshape(-1, 2))
     task._cache[key] = pr
     return pr
 
