@@ -87,35 +87,63 @@ class ContactState:
 # Enumeration
 # ----------------------------------------------------------------------------
 def _single_states(task):
+    """The single-point states: (contact index, ContactState) pairs, the pair
+    parameters and the flush angles."""
     cands = candidates(task)
     if not cands:
         return [], None, []
     p = pair_params(task, cands)
     flush = flush_angles(task)
-    C = len(cands)
+    exist, has, u = _existing(task, p, flush)
+    if len(exist) == 0:
+        return [], p, []
+    dmin, dmax = _delta_ends(task, p, flush, exist, has, u)
+    # --- θ ranges on the 13 pieces (+ interior samples), interior extrema refined
+    nsub = N_PIECES * (_SUB + 1) + 1
+    s = np.linspace(0, 1, nsub)
+    D = dmin[:, None] + (dmax - dmin)[:, None] * s[None, :]
+    E = len(exist)
+    h, lo, hi = theta_range(task, p, np.repeat(exist, nsub), D.ravel(), flush)
+    h, lo, hi = h.reshape(E, nsub), lo.reshape(E, nsub), hi.reshape(E, nsub)
+    ext = _piece_extrema(task, p, flush, exist, D, h, lo, hi)
+    states = []
+    for e, k in enumerate(exist):
+        st = _single_state(cands[k], e, D, h, lo, hi, ext)
+        if st is not None:
+            states.append((k, st))
+    return states, p, flush
+
+
+def _existing(task, p, flush):
+    """The candidates with a feasible configuration strictly inside their edge, on a
+    coarse δ grid u (fractions of the edge): (their indices, has (C, len(u)), u)."""
+    C = len(p.contacts)
     u = np.concatenate([[0.0, 1e-7], (np.arange(_ND) + 0.5) / _ND, [1 - 1e-7, 1.0]])
     ci = np.repeat(np.arange(C), len(u))
     dl = (p.length[:, None] * u[None, :]).ravel()
     has, _, _ = theta_range(task, p, ci, dl, flush, refine=False, seed_fallback=False)
     has = has.reshape(C, len(u))
     exist = np.nonzero(has[:, 1:-1].any(1))[0]
-    if len(exist) == 0:
-        return [], p, []
-    # rows of the existing states again, now with the thin-set search (a grid miss next
-    # to the outermost hit must not be taken for the δ end)
-    ce = np.repeat(exist, len(u))
-    h2, _, _ = theta_range(task, p, ce, (p.length[exist][:, None] * u[None, :]).ravel(),
-                            flush, refine=False)
-    has[exist] = h2.reshape(len(exist), len(u))
-    # --- δ ends: bracket between the outermost feasible row and its infeasible neighbour
-    a_l, b_l, a_h, b_h, fixed_l, fixed_h = [], [], [], [], [], []
+    if len(exist):
+        # rows of the existing states again, now with the thin-set search (a grid miss
+        # next to the outermost hit must not be taken for the δ end)
+        ce = np.repeat(exist, len(u))
+        h2, _, _ = theta_range(task, p, ce, (p.length[exist][:, None] * u[None, :]).ravel(),
+                               flush, refine=False)
+        has[exist] = h2.reshape(len(exist), len(u))
+    return exist, has, u
+
+
+def _delta_ends(task, p, flush, exist, has, u):
+    """δmin and δmax of each existing state: bracketed between the outermost feasible
+    row and its infeasible neighbour, then refined."""
+    a_l, b_l, a_h, b_h = [], [], [], []
     for k in exist:
         rows = np.nonzero(has[k])[0]
         d = p.length[k] * u
         lo, hi = rows[0], rows[-1]
-        a_l.append(d[lo]); b_l.append(d[lo - 1] if lo > 0 else d[lo]); fixed_l.append(lo == 0)
+        a_l.append(d[lo]); b_l.append(d[lo - 1] if lo > 0 else d[lo])
         a_h.append(d[hi]); b_h.append(d[hi + 1] if hi < len(u) - 1 else d[hi])
-        fixed_h.append(hi == len(u) - 1)
     cc = np.concatenate([exist, exist])
     a = np.array(a_l + a_h); b = np.array(b_l + b_h)
 
@@ -125,19 +153,16 @@ def _single_states(task):
         return h.reshape(n, m)
 
     a, _ = refine_brackets(pred, a, b, iters=31, m=1)
-    E = len(exist)
-    dmin, dmax = a[:E], a[E:]
-    # --- θ ranges on the 13 pieces (+ interior samples), interior extrema refined
-    nsub = N_PIECES * (_SUB + 1) + 1
-    s = np.linspace(0, 1, nsub)
-    D = dmin[:, None] + (dmax - dmin)[:, None] * s[None, :]
-    cis = np.repeat(exist, nsub)
-    h, lo, hi = theta_range(task, p, cis, D.ravel(), flush)
-    h, lo, hi = h.reshape(E, nsub), lo.reshape(E, nsub), hi.reshape(E, nsub)
+    return a[:len(exist)], a[len(exist):]
+
+
+def _piece_extrema(task, p, flush, exist, D, h, lo, hi):
+    """Per (state e, piece j, side 0: θlo, 1: θhi) the extreme θ over the piece and the δ
+    where it is attained: the best sample, refined by a multi-section search where it
+    lies inside the piece.  Returns {(e, j, side): (value, δ)} (value −θhi for side 1)."""
     span = _SUB + 1
-    # best sample per (state, piece, side) -> bracket for a multi-section search
-    best = []          # (e, piece, side, value, delta, bracket lo, bracket hi)
-    for e in range(E):
+    best = []          # (e, piece, side, value, delta, bracket lo, bracket hi, interior)
+    for e in range(len(exist)):
         for j in range(N_PIECES):
             idx = np.arange(j * span, (j + 1) * span + 1)
             ok = h[e, idx]
@@ -154,43 +179,49 @@ def _single_states(task):
                 best.append([e, j, side, v[i], D[e, idx[i]], a_, b_, interior])
     ref = [b for b in best if b[7]]
     if ref:
-        ce = np.array([exist[b[0]] for b in ref]); side = np.array([b[2] for b in ref])
-        a_ = np.array([b[5] for b in ref]); b_ = np.array([b[6] for b in ref])
-        m = 5
-        t = np.linspace(0, 1, m)
-        for it in range(12):
-            x = a_[:, None] + (b_ - a_)[:, None] * t
-            hh, ll, uu = theta_range(task, p, np.repeat(ce, m), x.ravel(), flush,
-                                      bis=16 if it < 11 else 30)
-            v = np.where(side[:, None] == 0, ll.reshape(-1, m), -uu.reshape(-1, m))
-            v = np.where(hh.reshape(-1, m), v, np.inf)
-            jj = np.argmin(v, 1)
-            r = np.arange(len(ref))
-            for k, b in enumerate(ref):
-                if v[k, jj[k]] < b[3]:
-                    b[3], b[4] = float(v[k, jj[k]]), float(x[k, jj[k]])
-            a_, b_ = x[r, np.maximum(jj - 1, 0)], x[r, np.minimum(jj + 1, m - 1)]
-    ext = {(b[0], b[1], b[2]): (b[3], b[4]) for b in best}
-    states = []
-    for e, k in enumerate(exist):
-        pieces = []
-        for j in range(N_PIECES):
-            if (e, j, 0) not in ext:
-                continue
-            (vl, dl_), (vh, dh_) = ext[(e, j, 0)], ext[(e, j, 1)]
-            pieces.append((float(D[e, j * span]), float(D[e, (j + 1) * span]), float(vl),
-                           float(-vh), float(dl_), float(dh_)))
-        rows = np.nonzero(h[e])[0]
-        if not pieces or len(rows) == 0:
+        _refine_extrema(task, p, flush, exist, ref)
+    return {(b[0], b[1], b[2]): (b[3], b[4]) for b in best}
+
+
+def _refine_extrema(task, p, flush, exist, ref):
+    """Multi-section search (in place) of each interior extremum's δ bracket."""
+    ce = np.array([exist[b[0]] for b in ref]); side = np.array([b[2] for b in ref])
+    a_ = np.array([b[5] for b in ref]); b_ = np.array([b[6] for b in ref])
+    m = 5
+    t = np.linspace(0, 1, m)
+    for it in range(12):
+        x = a_[:, None] + (b_ - a_)[:, None] * t
+        hh, ll, uu = theta_range(task, p, np.repeat(ce, m), x.ravel(), flush,
+                                 bis=16 if it < 11 else 30)
+        v = np.where(side[:, None] == 0, ll.reshape(-1, m), -uu.reshape(-1, m))
+        v = np.where(hh.reshape(-1, m), v, np.inf)
+        jj = np.argmin(v, 1)
+        r = np.arange(len(ref))
+        for k, b in enumerate(ref):
+            if v[k, jj[k]] < b[3]:
+                b[3], b[4] = float(v[k, jj[k]]), float(x[k, jj[k]])
+        a_, b_ = x[r, np.maximum(jj - 1, 0)], x[r, np.minimum(jj + 1, m - 1)]
+
+
+def _single_state(c, e, D, h, lo, hi, ext):
+    """The ContactState of candidate c (row e), or None when no piece is feasible."""
+    span = _SUB + 1
+    pieces = []
+    for j in range(N_PIECES):
+        if (e, j, 0) not in ext:
             continue
-        i0, i1 = rows[0], rows[-1]
-        ends = ((float(D[e, i0]), float(lo[e, i0]), float(hi[e, i0])),
-                (float(D[e, i1]), float(lo[e, i1]), float(hi[e, i1])))
-        th = (min(pc[2] for pc in pieces), max(pc[3] for pc in pieces))
-        states.append((k, ContactState(cands[k].id, "single",
-                                       ((float(D[e, i0]), float(D[e, i1])),), th,
-                                       tuple(pieces), ends)))
-    return states, p, flush
+        (vl, dl_), (vh, dh_) = ext[(e, j, 0)], ext[(e, j, 1)]
+        pieces.append((float(D[e, j * span]), float(D[e, (j + 1) * span]), float(vl),
+                       float(-vh), float(dl_), float(dh_)))
+    rows = np.nonzero(h[e])[0]
+    if not pieces or len(rows) == 0:
+        return None
+    i0, i1 = rows[0], rows[-1]
+    ends = ((float(D[e, i0]), float(lo[e, i0]), float(hi[e, i0])),
+            (float(D[e, i1]), float(lo[e, i1]), float(hi[e, i1])))
+    th = (min(pc[2] for pc in pieces), max(pc[3] for pc in pieces))
+    return ContactState(c.id, "single", ((float(D[e, i0]), float(D[e, i1])),), th,
+                        tuple(pieces), ends)
 
 
 def _canonical(c1: Contact, c2: Contact):

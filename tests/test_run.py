@@ -7,7 +7,7 @@ import pytest
 from admlib.configs import ConfigSet
 from admlib.contact import analyse
 from admlib.geometry import Task, rect_task, tri_task
-from admlib.records import check_record
+from admlib.records import check_record, recompute
 from admlib.run import GASettings, optimize, options_of
 from admlib.screws import compliance_center
 
@@ -101,9 +101,12 @@ def test_an_infeasible_task_is_recorded_not_raised():
     assert check_record(rec) is rec
     r = rec["result"]
     assert r["status"] == "infeasible"
-    # and why: no admittance keeps every configuration force-guided
-    m = r["min_margin"]
-    assert m is None or m < t.margin_min or rec["certification"]["violations"] > 0
+    # and why, recomputed from the record alone (the recorded A on its recorded constraint
+    # configurations, records.recompute), not restated from run.py's status rule: a
+    # configuration below m_min, or one without a valid motion (recorded as None)
+    m, again = r["min_margin"], recompute(rec)["min_margin"]
+    assert again < t.margin_min
+    assert again == -np.inf if m is None else again == pytest.approx(m, abs=1e-9)
     assert len(r["admittance"]) == 3 and r["vm_worst"] > 0     # the least-violating A, drawn
 
 

@@ -176,7 +176,11 @@ def test_infeasible_task_is_recorded_not_raised():
     assert r["status"] == "infeasible"
     A = np.array(r["admittance"])
     assert np.linalg.eigvalsh(A)[0] > 0
-    assert r["min_margin"] is None or r["min_margin"] < rec["task"]["margin_min"]
+    # the margin recomputed from the record alone (records.recompute), not restated from
+    # run.py's status rule: below m_min, and what the record says (None: an invalid motion)
+    m, again = r["min_margin"], recompute(rec)["min_margin"]
+    assert again < rec["task"]["margin_min"]
+    assert again == -np.inf if m is None else again == pytest.approx(m, abs=1e-9)
 
 
 def test_feasibility_first_ordering():
