@@ -84,34 +84,28 @@ def parse_state(task: Task, state_id: str) -> tuple[Contact, ...]:
     return tuple(out)
 
 
-def _edge(poly, k):
-    a = poly[k]
-    b = poly[(k + 1) % len(poly)]
-    d = b - a
-    ln = float(np.hypot(*d))
-    return a, d / ln, ln
+def _pair(task: Task, c: Contact):
+    """The contact's pair parameters (:func:`admlib.pair_geometry.pair_params`): the
+    fixed vertex or edge start A, the fixed edge's unit direction B, the peg vertex or
+    edge start C, the peg edge's unit direction D (zero vectors where absent), its edge
+    length."""
+    from .pair_geometry import pair_params      # pair_geometry reads Contact from here
+    p = pair_params(task, [c])
+    return p.A[0], p.B[0], p.C[0], p.D[0], float(p.length[0])
 
 
 def edge_length(task: Task, c: Contact) -> float:
     """Length of the contact's edge (δ runs over [0, length])."""
-    if c.kind == "VE":
-        return _edge(task.peg, c.peg)[2]
-    return _edge(task.fixed, c.fixed)[2]
+    return _pair(task, c)[4]
 
 
 def _line(task: Task, c: Contact, theta):
     """The contact constraint as p = base + δ·dirn (world), vectorised over θ."""
     theta = np.asarray(theta, float)
     R = rot2(theta)
-    if c.kind == "VE":
-        a = task.fixed[c.fixed]
-        v, u, _ = _edge(task.peg, c.peg)
-        base = a - R @ v
-        dirn = -(R @ u)
-    else:
-        a1, e, _ = _edge(task.fixed, c.fixed)
-        base = a1 - R @ task.peg[c.peg]
-        dirn = np.broadcast_to(e, base.shape)
+    A, B, C, D, _ = _pair(task, c)
+    base = A - R @ C
+    dirn = -(R @ D) if c.kind == "VE" else np.broadcast_to(B, base.shape)
     return base, dirn
 
 
@@ -161,18 +155,16 @@ def contact_geometry(task: Task, c: Contact, q):
     q = np.asarray(q, float)
     R = rot2(q[..., 2])
     Rt = np.swapaxes(R, -1, -2)
+    A, B, C, D, _ = _pair(task, c)
     if c.kind == "VE":
-        a = task.fixed[c.fixed]
-        v, u, _ = _edge(task.peg, c.peg)
-        r = np.einsum("...ij,...j->...i", Rt, a - q[..., :2])
-        delta = (r - v) @ u
-        n = np.broadcast_to(np.array([-u[1], u[0]]), r.shape)
+        r = np.einsum("...ij,...j->...i", Rt, A - q[..., :2])
+        delta = (r - C) @ D
+        n = np.broadcast_to(np.array([-D[1], D[0]]), r.shape)
     else:
-        a1, e, _ = _edge(task.fixed, c.fixed)
-        r = np.broadcast_to(task.peg[c.peg], q.shape[:-1] + (2,))
-        pw = np.einsum("...ij,j->...i", R, task.peg[c.peg]) + q[..., :2]
-        delta = (pw - a1) @ e
-        n = np.einsum("...ij,j->...i", Rt, np.array([-e[1], e[0]]))
+        r = np.broadcast_to(C, q.shape[:-1] + (2,))
+        pw = np.einsum("...ij,j->...i", R, C) + q[..., :2]
+        delta = (pw - A) @ B
+        n = np.einsum("...ij,j->...i", Rt, np.array([-B[1], B[0]]))
     return np.array(r), np.array(n), delta
 
 

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from admlib import contact as C
+from admlib.pair_geometry import pair_params
 from admlib.configs import edge_length, parse_state, single_config, two_point_config
 from admlib.geometry import (overlap_area, peg_world, penetration_depth,
                              rect_task, stake_task, tri_task)
@@ -193,7 +194,7 @@ def test_theta_bounds_are_tight(analysis):
             # bounds are the local flush angles and are checked just inside the edge.
             (c,) = parse_state(task, s.id)
             L = edge_length(task, c)
-            p = C._contact_params(task, [c])
+            p = pair_params(task, [c])
             tl, th = float(p.tl[0]), float(p.th[0])
             pts_in, pts_out = [], []
             pairs = [(dlo, lo, dhi, hi) for _, _, lo, hi, dlo, dhi in s.pieces]
