@@ -13,8 +13,8 @@ __all__ = ["TIE", "TOUCH", "PARALLEL", "STRAIGHT", "ON_EDGE", "VERTEX_VERTEX", "
 
 #: A tie of the nominal sliding (docs/theory.md §5): |w_t·t0| ≤ TIE (with μ' > 0) is no
 #: nominal sliding direction, so both friction signs are tried (``motion``, the compiled
-#: kernels) and the simulator's sliding events are off.  Before issue 18 the motion used
-#: 1e-12 and the simulator 1e-9; no contact of the 1800 run records has
+#: loops of ``mechanics``, ``force``).  Before issue 18 the motion used 1e-12 and the
+#: simulator 1e-9 for its nominal sliding sign; no contact of the 1800 run records has
 #: |w_t·t0| < 1e-3, and ``benchmarks/mechanics_invariance.py`` measures the random
 #: near-tie inputs that the unification changes (docs/theory.md §5).
 TIE = 1e-9
