@@ -110,6 +110,12 @@ def _cached_matrix(task, cs):
     return cached
 
 
+def constraint_matrix(task, cs):
+    """The margin matrix (E, home) of a ConfigSet with the task's bound faces, cached on
+    the set (:func:`_cached_matrix`): the public name for other modules."""
+    return _cached_matrix(task, cs)
+
+
 def constraint_margins(A, task, cs, mu: float, corners=None):
     """Margins at every friction corner, (corners, C, K), with invalid motions at −inf,
     and validity (C, K): every corner's motion valid.  With ``task.invariant_bounds`` a

@@ -32,7 +32,7 @@ from ..contact import is_feasible, state_config
 from ..pair_geometry import flush_angles, pair_params, single_pose, theta_range
 from ..geometry import Task
 from ..invariance import face_segments
-from ..reduction import _cached_matrix, constraint_margins
+from ..reduction import constraint_margins, constraint_matrix
 from ..mechanics import (contact_products, cramer, denominator, friction_sign, held_matrix,
                          normal_speed, slide_one, slide_two)
 from ..motion import resolve_corners
@@ -104,7 +104,7 @@ def indicators(A, cs: ConfigSet, t0, frictions, m_min: float, task: Task):
     d0 = wt @ t0
     s = friction_sign(d0, 0.0, TIE)[0]                  # nominal friction signs
     two = nc == 2
-    E, home = _cached_matrix(task, cs)                  # (K, n, 3), (K, n)
+    E, home = constraint_matrix(task, cs)               # (K, n, 3), (K, n)
     # A single contact's w_n·t0 changing sign needs no refinement of its own: the held
     # motion tends to t0 as φ = −w_n·t0/(w_n·A·w) → 0, so the margin is continuous across
     # it, and the held side's validity is decided by the denominator and sliding columns.
