@@ -75,7 +75,7 @@ def _with(rec, path, value=None, delete=False):
 @pytest.mark.parametrize("path,value,msg", [
     (("schema",), "admlib.run/2", "record schema must be 'admlib.run/1', got 'admlib.run/2'"),
     (("result", "status"), "great",
-     "record result.status must be one of 'optimal', 'infeasible', got 'great'"),
+     "record result.status must be one of 'optimal', 'uncertified', 'infeasible', got 'great'"),
     (("result", "vm_worst"), "0.5", "record result.vm_worst must be of type number, got string '0.5'"),
     (("result", "mu_max"), True, "record result.mu_max must be of type number or null, got boolean"),
     (("objective",), "speed", "record objective must be one of 'velocity', 'friction', got 'speed'"),

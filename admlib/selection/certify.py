@@ -48,14 +48,26 @@ N_FRICTION_TWO = 8
 
 class Certificate:
     """The outcome of :func:`certify`: every point checked (a :class:`ConfigSet`), its
-    worst margin over the frictions checked (−inf when invalid), the violators, and how
-    the sets were refined."""
+    worst margin over the frictions checked (−inf when invalid), the violators, how the
+    sets were refined, and ``mu``: the certificate covers μ' ∈ [0, mu] (``mu_range``).
+    It shows the whole feasible set only when ``complete``: no state's refinement
+    stopped at its point budget (docs/run-record.md, ``result.status``)."""
 
-    def __init__(self, points: ConfigSet, margin: np.ndarray, m_min: float, stats: dict):
+    def __init__(self, points: ConfigSet, margin: np.ndarray, m_min: float, stats: dict,
+                 mu: float):
         self.points = points
         self.margin = margin
         self.m_min = m_min
         self.stats = stats
+        self.mu = float(mu)
+
+    @property
+    def mu_range(self) -> list:
+        return [0.0, self.mu]
+
+    @property
+    def complete(self) -> bool:
+        return not self.stats["incomplete"]
 
     @property
     def bad(self) -> np.ndarray:
@@ -278,13 +290,16 @@ def _refine_2d(ev, qfun, n_u, n_s, min_width, max_points):
 
 def certify(task: Task, A, states, *, n_delta: int = 21, n_theta: int = 11, n_two: int = 41,
             min_width: float = 1e-7, min_cell: float = 2e-3,
-            max_points: int = 200_000) -> Certificate:
+            max_points: int = 200_000, mu: float | None = None) -> Certificate:
     """Certify admittance ``A`` (3, 3) over the feasible sets of ``states`` (module
-    docstring).  ``min_width``: the narrowest θ cell (rad) of a two-point arc;
-    ``min_cell``: the narrowest cell of a single state in its unit (u, s) coordinates
-    (1/20 of the initial 41 × 21 grid's θ spacing); ``max_points`` per state bounds the
-    work (a state that reaches it is reported as incomplete)."""
+    docstring) for every μ' ∈ [0, ``mu``] (default: the task's μ).  ``min_width``: the
+    narrowest θ cell (rad) of a two-point arc; ``min_cell``: the narrowest cell of a
+    single state in its unit (u, s) coordinates (1/20 of the initial 41 × 21 grid's θ
+    spacing); ``max_points`` per state bounds the work (a state that reaches it is
+    reported as incomplete, and the certificate is not ``complete``)."""
     A = np.asarray(A, float)
+    if mu is not None and float(mu) != task.mu:
+        task = task.with_mu(float(mu))
     mmin = task.margin_min
     flush = flush_angles(task)
     sets, margins = [], []
@@ -350,7 +365,8 @@ def certify(task: Task, A, states, *, n_delta: int = 21, n_theta: int = 11, n_tw
     pts = ConfigSet.concat(sets) if sets else ConfigSet.from_ids(task, [], np.zeros((0, 3)))
     m = np.concatenate(margins) if margins else np.zeros(0)
     stats["configurations"] = int(len(pts))
-    return Certificate(pts, m, mmin, stats)
+    stats["mu"] = float(task.mu)
+    return Certificate(pts, m, mmin, stats, task.mu)
 
 
 SPREAD_DEG = (0.005, 0.01, 0.02, 0.05, 0.1)

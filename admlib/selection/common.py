@@ -1,5 +1,6 @@
-"""What both selections share: the :class:`Selection` result, feasibility restoration by
-continuation in friction, and the symmetry of a task (docs/theory.md §10)."""
+"""What both selections share: the :class:`Selection` result and its status, feasibility
+restoration by continuation in friction, and the symmetry of a task (docs/theory.md §8,
+§10)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -12,7 +13,11 @@ from .ga import GASettings, genetic_search
 from .local import multi_polish
 from .problem import Problem, evaluate
 
-__all__ = ["Selection", "restore_feasibility", "mirror_symmetric", "SYMMETRIC_FREE"]
+__all__ = ["Selection", "status_of", "STATUSES", "restore_feasibility", "mirror_symmetric",
+           "SYMMETRIC_FREE"]
+
+# What a run's status says it has shown (docs/run-record.md, ``result.status``).
+STATUSES = ("optimal", "uncertified", "infeasible")
 
 # Free Cholesky parameters of a mirror-symmetric admittance (a12 = a23 = 0): with
 # L21 = 0, a23 = L22·L32, so L32 = 0 too; (l21, log l22, l31, l32, log l33) → 1, 2, 4 free.
@@ -23,9 +28,11 @@ SYMMETRIC_FREE = np.array([False, True, True, False, True])
 class Selection:
     """What a selection found (turned into a run record by :mod:`admlib.run`).
 
-    ``stop``: why the search ended (``lower_bound``, ``search``); ``chosen_by``: the rule
-    that picked A among equally good ones (``best``, ``max_margin``, ``symmetric``);
-    ``stages``: the worst Vm after each stage of the search, in order."""
+    ``status``: :func:`status_of`; ``stop``: why the search ended (``lower_bound``,
+    ``search``, ``mu_max``); ``chosen_by``: the rule that picked A among equally good ones
+    (``best``, ``max_margin``, ``symmetric``, ``max_mu``, ``seed``); ``stages``: the worst
+    Vm after each stage of the search, in order; ``certification_method``: the final
+    certificate's stats (its ``mu``: the certificate covers μ' ∈ [0, mu])."""
 
     status: str
     params: np.ndarray
@@ -47,6 +54,21 @@ class Selection:
     asymmetric_advantage: float | None = None
     certification_method: dict | None = None
     certified_points: ConfigSet | None = None
+
+
+def status_of(feasible: bool, violations: int, incomplete=()) -> str:
+    """The status of a selected admittance (docs/theory.md §8): ``infeasible`` when it is
+    not force-guided on the constraint set (``feasible`` false) or its certificate found
+    ``violations``; ``uncertified`` when the certificate found none but stopped at its
+    point budget in the states ``incomplete``, so it did not show those states' whole
+    sets; else ``optimal``.
+
+    >>> status_of(True, 0), status_of(True, 0, ["E3-V3"]), status_of(True, 2, ["E3-V3"])
+    ('optimal', 'uncertified', 'infeasible')
+    """
+    if not feasible or violations:
+        return "infeasible"
+    return "uncertified" if len(incomplete) else "optimal"
 
 
 def restore_feasibility(problem: Problem, starts, seed: int, settings: GASettings,

@@ -11,10 +11,14 @@ constraint extremal force-guided for all μ' ∈ [0, μ], and that A's motion.
 3. a local maximisation of μ_max from the best admittance: try μ + Δ with a local ascent
    of the worst margin from the current A; double Δ on success, halve it on failure.
 
-After the exchange rounds of the certification, a known admittance that is certified on
-the task and has a higher μ_max on the final constraint set than the result replaces it
-(``chosen_by`` "seed", ``mu_max_method.source`` "seed"): the run is never left below its
-own seeds.
+The result is certified at the μ_max it reports (docs/theory.md §8), not only at the
+task's μ: each exchange round certifies the admittance for every μ' ∈ [0, μ_max], and
+violators join the constraint set.  If violations remain after the last round, μ_max is
+lowered to the largest μ the certificate covers (``mu_max_method.uncertified_mu_max``
+keeps the constraint set's value).  After that, a known admittance that is certified at
+its own μ_max and has a higher μ_max on the final constraint set than the result
+replaces it (``chosen_by`` "seed", ``mu_max_method.source`` "seed"): the run is never
+left below its own seeds.
 """
 from __future__ import annotations
 
@@ -27,7 +31,7 @@ from ..geometry import Task
 from ..reduction import constraint_margins
 from ..screws import admittance_from_params, params_from_admittance
 from .certify import certify
-from .common import Selection
+from .common import Selection, status_of
 from .ga import GASettings, genetic_search
 from .local import pattern_search, polish
 from .problem import BOUND_HI, BOUND_LO, MU_CAP, Problem, evaluate
@@ -145,12 +149,59 @@ def _mu_max_search(task, cs, known, seed, settings, tol, progress, timings):
     return p_best, mu_cur, method, evals
 
 
+def _certify(task, p, states, mu, timings):
+    """The certificate of params ``p`` for μ' ∈ [0, mu] (timed into ``timings``)."""
+    t = time.perf_counter()
+    cert = certify(task, admittance_from_params(p), states, mu=mu)
+    timings["certification"] = timings.get("certification", 0.0) + time.perf_counter() - t
+    return cert
+
+
+def _round(n: int, cert) -> dict:
+    return {"round": n, "violations": cert.violations, "min_margin": cert.min_margin,
+            "configurations": cert.stats["configurations"], "mu": cert.mu}
+
+
+def _certified_mu(task, p, states, hi, tol, timings):
+    """The largest μ ∈ [task.mu, hi) whose certificate finds no violation, by bisection to
+    ``tol`` (the certificate at ``hi`` found some), and that certificate; (task.mu and its
+    certificate, with violations) when even the design μ fails."""
+    lo, cert = task.mu, _certify(task, p, states, task.mu, timings)
+    if cert.violations:
+        return lo, cert
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        c = _certify(task, p, states, mid, timings)
+        lo, hi, cert = (mid, hi, c) if not c.violations else (lo, mid, cert)
+    return lo, cert
+
+
+def _best_seed(task, extra_seeds, cs, states, problem, above, timings):
+    """A known admittance with μ_max on ``cs`` at least the task's μ and above ``above``,
+    certified at that μ_max and force-guided on ``cs``: (params, μ_max, certificate,
+    evaluation) of the best such one, or None (module docstring)."""
+    P = np.clip(np.array([params_from_admittance(a) for a in extra_seeds]), BOUND_LO, BOUND_HI)
+    t = time.perf_counter()
+    mus = np.array([mu_max_of(admittance_from_params(q), task, cs) for q in P])
+    timings["known"] = timings.get("known", 0.0) + time.perf_counter() - t
+    for i in np.argsort(-mus, kind="stable"):
+        if not (mus[i] >= task.mu and mus[i] > above + 1e-9):
+            break
+        c = _certify(task, P[i], states, float(mus[i]), timings)
+        ev_i = evaluate(P[i][None], problem)
+        if c.violations == 0 and bool(ev_i.feasible[0]):
+            return P[i], float(mus[i]), c, ev_i
+    return None
+
+
 def select_friction(task: Task, constraint: ConfigSet, velocity: ConfigSet, states,
                     *, seed: int = 1, settings: GASettings = GASettings(), tol: float = 5e-3,
                     extra_seeds=None, refine_rounds: int = 3, progress=None) -> Selection:
-    """Wiemer's baseline: μ_max and its admittance (module docstring), certified at the
-    task's μ without gaps by exchange (violators join the constraint set and μ_max is
-    searched again from the current admittance)."""
+    """Wiemer's baseline: μ_max and its admittance (module docstring), certified without
+    gaps at μ_max by exchange (violators join the constraint set and μ_max is searched
+    again from the current admittance).  When violations remain at μ_max after the last
+    round, μ_max is lowered to the largest μ whose certificate finds none (bisection to
+    ``tol``; ``mu_max_method.uncertified_mu_max`` keeps the constraint set's value)."""
     timings = {}
     known = [] if extra_seeds is None else [params_from_admittance(a) for a in extra_seeds]
     cs = constraint
@@ -160,48 +211,36 @@ def select_friction(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
         p, mu_max, method, e = _mu_max_search(task, cs, known, seed + 1000 * rnd, settings,
                                               tol, progress, timings)
         evals += e
-        t = time.perf_counter()
-        cert = certify(task, admittance_from_params(p), states)
-        timings["certification"] = timings.get("certification", 0.0) + time.perf_counter() - t
-        rounds.append({"round": rnd, "violations": cert.violations,
-                       "min_margin": cert.min_margin,
-                       "configurations": cert.stats["configurations"]})
+        cert = _certify(task, p, states, max(mu_max, task.mu), timings)
+        rounds.append(_round(rnd, cert))
         if not cert.violations or mu_max < task.mu or rnd == refine_rounds:
             break
         cs = ConfigSet.concat([cs, cert.worst(64)])
         known = [p] + known
+    if cert.violations and mu_max > task.mu:
+        method = {**method, "uncertified_mu_max": mu_max}
+        mu_max, cert = _certified_mu(task, p, states, mu_max, tol, timings)
+        rounds.append(_round(len(rounds), cert))
     problem = Problem(task, cs, velocity, task.mu)
     ev = evaluate(p[None], problem)
-    feasible = mu_max >= task.mu and bool(ev.feasible[0]) and rounds[-1]["violations"] == 0
+    feasible = mu_max >= task.mu and bool(ev.feasible[0])
     chosen = "max_mu"
     # a known admittance (a velocity run's, a neighbour's) that is certified on this task
     # and has a higher μ_max on the final constraint set than the search ended with is
     # kept: the search started from it, and the exchange rounds must not leave the run
     # below its own seeds
     if extra_seeds is not None and len(extra_seeds):
-        P = np.clip(np.array([params_from_admittance(a) for a in extra_seeds]), BOUND_LO, BOUND_HI)
-        t = time.perf_counter()
-        mus = np.array([mu_max_of(admittance_from_params(q), task, cs) for q in P])
-        timings["known"] = timings.get("known", 0.0) + time.perf_counter() - t
-        mu_now = mu_max if feasible else -np.inf
-        for i in np.argsort(-mus, kind="stable"):
-            if not (mus[i] >= task.mu and mus[i] > mu_now + 1e-9):
-                break
-            t = time.perf_counter()
-            c = certify(task, admittance_from_params(P[i]), states)
-            timings["certification"] = timings.get("certification", 0.0) + time.perf_counter() - t
-            ev_i = evaluate(P[i][None], problem)
-            if c.violations == 0 and bool(ev_i.feasible[0]):
-                p, mu_max, cert, ev, feasible, chosen = P[i], float(mus[i]), c, ev_i, True, "seed"
-                rounds.append({"round": len(rounds), "violations": 0,
-                               "min_margin": c.min_margin,
-                               "configurations": c.stats["configurations"]})
-                method = {**method, "source": "seed", "seed_mu_max": float(mus[i])}
-                break
-    sel = Selection("optimal" if feasible else "infeasible", p, admittance_from_params(p),
-                    float(ev.worst[0]), float(ev.worst[0]), float(ev.min_margin[0]), cs,
-                    rounds, timings, evals + problem.evaluations, mu_max=mu_max,
-                    stop="mu_max", chosen_by=chosen, mu_max_method=method)
+        best = _best_seed(task, extra_seeds, cs, states, problem,
+                          mu_max if feasible and not cert.violations else -np.inf, timings)
+        if best is not None:
+            p, mu_max, cert, ev = best
+            feasible, chosen = True, "seed"
+            rounds.append(_round(len(rounds), cert))
+            method = {**method, "source": "seed", "seed_mu_max": mu_max}
+    sel = Selection(status_of(feasible, cert.violations, cert.stats["incomplete"]), p,
+                    admittance_from_params(p), float(ev.worst[0]), float(ev.worst[0]),
+                    float(ev.min_margin[0]), cs, rounds, timings, evals + problem.evaluations,
+                    mu_max=mu_max, stop="mu_max", chosen_by=chosen, mu_max_method=method)
     sel.certification_method = cert.stats
     sel.certified_points = cert.points
     return sel

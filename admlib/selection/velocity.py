@@ -29,7 +29,8 @@ from ..geometry import Task
 from ..screws import admittance_from_params
 from .bound import bound_seeds, lower_bound
 from .certify import certify_exchange
-from .common import SYMMETRIC_FREE, Selection, mirror_symmetric, restore_feasibility
+from .common import (SYMMETRIC_FREE, Selection, mirror_symmetric, restore_feasibility,
+                     status_of)
 from .evolve import evolve
 from .ga import GASettings, genetic_search
 from .local import multi_polish, pattern_search, polish
@@ -248,9 +249,10 @@ def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
                                "configurations": c.stats["configurations"]})
                 ev = evaluate(p[None], problem)
                 break
-    sel = Selection("optimal" if feasible else "infeasible", p, admittance_from_params(p),
-                    ga_worst, float(ev.worst[0]), float(ev.min_margin[0]), problem.constraint,
-                    rounds, timings, problem.evaluations, generations=gens, restarts=restarts,
+    sel = Selection(status_of(feasible, cert.violations, cert.stats["incomplete"]), p,
+                    admittance_from_params(p), ga_worst, float(ev.worst[0]),
+                    float(ev.min_margin[0]), problem.constraint, rounds, timings,
+                    problem.evaluations, generations=gens, restarts=restarts,
                     stop=stop, chosen_by=chosen, stages=log, asymmetric_advantage=adv)
     sel.certification_method = cert.stats
     sel.certified_points = cert.points

@@ -1,0 +1,151 @@
+"""Statuses that say what was shown (docs/run-record.md, ``result.status``): an incomplete
+certificate is not ``optimal``, the friction method's μ_max is certified at μ_max, and the
+report names both worst Vm and the μ its certificate covers."""
+import ast
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import Polygon
+
+from admlib.configs import ConfigSet
+from admlib.contact import analyse
+from admlib.geometry import Task, rect_task
+from admlib.motion import resolve_motion
+from admlib.metric import ideal_twist
+from admlib.records import check_record, validator
+from admlib.run import certified_mu, certified_note, optimize, summary
+from admlib.selection import GASettings, certify
+from admlib.selection import certify as certify_module
+from admlib.selection.common import status_of
+from admlib.selection.friction import _certified_mu
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = GASettings(generations=20, runs=1)
+
+
+@pytest.fixture(scope="module")
+def friction_rec():
+    return optimize(rect_task(3.0, 0.3), "friction", seed=1, settings=QUICK)
+
+
+@pytest.fixture(scope="module")
+def velocity_rec():
+    return optimize(rect_task(3.0, 0.3), "velocity", seed=1, settings=QUICK)
+
+
+def test_status_rules():
+    assert status_of(True, 0) == "optimal"
+    assert status_of(True, 0, ["E3-V3"]) == "uncertified"
+    assert status_of(True, 3) == "infeasible"
+    assert status_of(False, 0) == "infeasible"
+
+
+def test_a_certificate_at_its_point_budget_is_incomplete():
+    task = rect_task(3.0, 0.3)
+    A = np.eye(3)
+    states = analyse(task).states
+    c = certify(task, A, states, max_points=40)
+    assert not c.complete and c.stats["incomplete"]
+    assert certify(task, A, states).complete
+
+
+def test_a_run_whose_certificate_stops_at_max_points_is_uncertified(monkeypatch):
+    """Before: the status was 'optimal' whatever the certificate left unfinished."""
+    monkeypatch.setitem(certify_module.certify.__kwdefaults__, "max_points", 40)
+    rec = optimize(rect_task(3.0, 0.3), "velocity", seed=1, settings=QUICK)
+    assert rec["certification"]["incomplete_states"]
+    assert rec["certification"]["violations"] == 0
+    assert rec["result"]["status"] == "uncertified"
+    assert check_record(rec) is rec
+    assert "did not finish" in summary(rec)
+
+
+def test_the_friction_record_is_certified_at_its_mu_max(friction_rec):
+    rec = friction_rec
+    task = Task.from_json(rec["task"])
+    mu_max = rec["result"]["mu_max"]
+    assert rec["result"]["status"] == "optimal" and mu_max > task.mu
+    assert rec["certification"]["mu_range"] == [0.0, mu_max]
+    assert rec["certification"]["rounds"][-1]["mu"] == mu_max
+    # an independent re-certification of the stored A at the reported μ_max
+    A = np.array(rec["result"]["admittance"])
+    states = [s for s in analyse(task).states if s.id in rec["constraint_states"]]
+    c = certify(task.with_mu(mu_max), A, states)
+    assert c.violations == 0 and c.complete and c.mu == mu_max
+    assert certified_mu(rec) == mu_max
+    assert summary(rec).splitlines()[0].endswith(f"certified for μ ≤ {mu_max:.4g}")
+
+
+def test_mu_max_is_lowered_to_what_the_certificate_covers(velocity_rec):
+    """A velocity-selected A at μ 0.3, certified there, fails the certificate at μ 1.5:
+    the bisection returns a μ whose certificate is clean, within tol of one that is not."""
+    rec = velocity_rec
+    task = Task.from_json(rec["task"])
+    p = np.array(rec["result"]["params"])
+    A = np.array(rec["result"]["admittance"])
+    states = analyse(task).states
+    assert certify(task, A, states, mu=1.5).violations > 0
+    tol = 0.02
+    mu, cert = _certified_mu(task, p, states, 1.5, tol, {})
+    assert task.mu <= mu < 1.5
+    assert cert.violations == 0 and cert.mu == mu
+    assert certify(task, A, states, mu=min(mu + tol, 1.5)).violations > 0
+
+
+def test_the_velocity_record_is_certified_only_at_its_design_mu(velocity_rec):
+    rec = velocity_rec
+    assert rec["certification"]["mu_range"] == [0.0, 0.3]
+    assert rec["result"]["mu_max"] > 0.3
+    assert certified_note(rec, 0.3) == "certified for μ ≤ 0.3"
+    assert certified_note(rec, 0.5).startswith("NOT certified at μ = 0.5")
+    assert "certified only for μ ≤ 0.3" in summary(rec)
+
+
+def test_a_record_without_mu_range_was_certified_at_its_task_mu():
+    rec = {"task": {"mu": 0.5}, "certification": {}}
+    assert certified_mu(rec) == 0.5
+
+
+def _vm_monte_carlo(task, q, state, A, n=40_000, seed=0):
+    """Vm at one configuration by sampling the peg's area (shapely for inside), from
+    the twist difference alone: independent of metric.velocity_metric's fan formula."""
+    cs = ConfigSet.from_ids(task, [state], np.array([q]), "certification")
+    t = resolve_motion(A[None], cs.wn, cs.wt, cs.nc, task.t0, task.mu).t[0][0]
+    ti = ideal_twist(task, np.array([q]))[0]
+    d = t - ti                                             # (vx, vy, ω), body frame
+    poly = Polygon(task.peg)
+    lo, hi = task.peg.min(0), task.peg.max(0)
+    rng = np.random.default_rng(seed)
+    P = rng.uniform(lo, hi, (n, 2))
+    P = P[shapely.contains_xy(poly, P[:, 0], P[:, 1])]
+    v = d[:2] + d[2] * np.stack([-P[:, 1], P[:, 0]], -1)
+    return float(np.linalg.norm(v, axis=1).mean())
+
+
+def test_the_hexagon_example_shows_both_worst_vm():
+    """The example's objective (0.408) and its certificate's worst Vm (0.46) both appear,
+    named; the certificate's value is where it says it is (checked by Monte Carlo)."""
+    rec = json.loads((ROOT / "examples" / "hexagon.record.json").read_text())
+    assert validator("run-record").is_valid(rec)
+    r, c = rec["result"], rec["certification"]
+    assert c["max_vm"] > r["vm_worst"] + 0.01
+    text = summary(rec)
+    assert f"worst Vm {r['vm_worst']:.4f} over the velocity extremals (the objective" in text
+    assert f"worst Vm {c['max_vm']:.4f} over the certificate's" in text
+    task = Task.from_json(rec["task"])
+    at = c["max_vm_at"]
+    A = np.array(r["admittance"])
+    vm = _vm_monte_carlo(task, np.array(at["q"]), at["state"], A)
+    assert vm == pytest.approx(c["max_vm"], rel=0.01)
+
+
+def test_no_function_over_80_lines():
+    for name in ("run.py", "selection/friction.py", "selection/common.py", "selection/local.py"):
+        tree = ast.parse((ROOT / "admlib" / name).read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                assert n <= 80, f"{name}:{node.lineno} {node.name} is {n} lines"
