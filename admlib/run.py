@@ -8,6 +8,7 @@ certification → lower bound → run record (docs/theory.md §4–§10, docs/ru
 """
 from __future__ import annotations
 
+import json
 import subprocess
 import time
 from pathlib import Path
@@ -21,13 +22,15 @@ from .geometry import Task
 from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
 from .records import check_record
-from .screws import compliance_center
+from .screws import admittance_from_params, compliance_center
 from .reduction import constraint_margins
-from .selection import GASettings, lower_bound, mu_max_of, select_friction, select_velocity
+from .selection import (GASettings, certify, lower_bound, mu_max_of, select_friction,
+                        select_velocity)
 from .selection.common import status_of
+from .selection.friction import certified_mu_max
 
 __all__ = ["optimize", "options_of", "GASettings", "git_revision", "record_status",
-           "certified_mu", "summary", "certified_note"]
+           "recertify", "certified_mu", "summary", "certified_note"]
 
 
 _GIT = None
@@ -245,6 +248,44 @@ def optimize(task: Task, objective: str = "velocity", *, two_point: bool = True,
         "provenance": _provenance(sel, time.perf_counter() - t_start,
                                   {"states": t_states, "lower_bound": t_lb}),
     }
+    return check_record(rec)
+
+
+def recertify(rec: dict, reason: str, *, tol: float = 5e-3) -> dict:
+    """The record with its certificate recomputed from its stored A by this code, and
+    its status re-derived (docs/run-record.md, ``certification.recomputed``).
+
+    The certificate covers μ' ∈ [0, μ_max] for the friction method (when μ_max is below
+    the task's μ, or its certificate finds violations, as in
+    :func:`admlib.selection.select_friction`: μ_max is lowered by bisection to ``tol`` to
+    the largest μ certified) and [0, μ] for the velocity method.  Nothing else of the
+    record changes: its extremals, margins and Vm are those of the same A."""
+    rec = json.loads(json.dumps(rec))
+    task, r = Task.from_json(rec["task"]), rec["result"]
+    p = np.array(r["params"], float)
+    states = [s for s in analyse(task, two_point=True).states
+              if s.id in set(rec["constraint_states"])]
+    friction = rec["objective"] == "friction"
+    mu_c = max(r["mu_max"], task.mu) if friction else task.mu
+    cert = certify(task, admittance_from_params(p), states, mu=mu_c)
+    if friction and cert.violations and r["mu_max"] > task.mu:
+        method = dict(r.get("mu_max_method") or {})
+        method["uncertified_mu_max"] = r["mu_max"]
+        r["mu_max"], cert = certified_mu_max(task, p, states, r["mu_max"], tol, {})
+        r["mu_max_method"] = method
+    feasible = (r["min_margin"] is not None and r["min_margin"] >= task.margin_min
+                and (not friction or r["mu_max"] >= task.mu))
+    r["status"] = status_of(feasible, cert.violations, cert.stats["incomplete"])
+    c = rec["certification"]
+    max_vm, at = _certificate_vm(task, np.array(r["admittance"], float), cert.points)
+    c.update(configurations=cert.stats["configurations"], violations=cert.violations,
+             min_margin=cert.min_margin, max_vm=max_vm, max_vm_at=at, mu_range=cert.mu_range,
+             method=cert.stats["method"], incomplete_states=list(cert.stats["incomplete"]))
+    rounds = c["rounds"][:-1] if "recomputed" in c else c["rounds"]   # one recomputation
+    c["rounds"] = rounds + [{"round": len(rounds), "violations": cert.violations,
+                             "min_margin": cert.min_margin,
+                             "configurations": cert.stats["configurations"], "mu": cert.mu}]
+    c["recomputed"] = {"admlib": __version__, "git": git_revision(), "reason": reason}
     return check_record(rec)
 
 

@@ -9,12 +9,15 @@ Counts, over every record under ``data/runs`` (or ``--data``):
 2. records whose certificate's largest Vm (``certification.max_vm``) exceeds the worst Vm
    over the velocity extremals (``result.vm_worst``, the objective), and by how much;
 3. friction records: the stored admittance re-certified at the record's own μ_max
-   (``selection.certify`` on the task at μ = μ_max), with the violations and incomplete
-   states found and the time taken; with ``--all``, every record is also re-certified at
-   its design μ.
+   (:func:`admlib.run.recertify`), with the violations and incomplete states found, the
+   μ_max lowered where the certificate finds violations, and the time taken; with
+   ``--all``, every velocity record is also re-certified at its design μ.
 
 Prints the counts and the timings; ``--out FILE`` writes one JSON line per re-certified
-record.  Run: ``.venv/bin/python benchmarks/audit_status.py [--data data] [--all]``.
+record.  With ``--write``, every re-certified friction record is rewritten with its
+recomputed certificate (:func:`admlib.run.recertify`: from the stored A, never by hand),
+and ``data/summary.csv`` is rebuilt from the records (:func:`admlib.sweep.write_summary`).
+Run: ``.venv/bin/python benchmarks/audit_status.py [--data data] [--all] [--write]``.
 """
 from __future__ import annotations
 
@@ -25,32 +28,20 @@ import time
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
+from admlib.records import read_record, write_record
+from admlib.run import git_revision, recertify
+from admlib.sweep import thesis_specs, write_summary
 
-from admlib.contact import analyse
-from admlib.geometry import Task
-from admlib.records import read_record
-from admlib.selection.certify import certify
-
-
-def _states(rec, task):
-    keep = set(rec["constraint_states"])
-    return [s for s in analyse(task, two_point=True).states if s.id in keep]
-
-
-def _recertify(rec, mu):
-    task = Task.from_json(rec["task"])
-    A = np.array(rec["result"]["admittance"], float)
-    t = time.perf_counter()
-    c = certify(task.with_mu(mu), A, _states(rec, task))
-    return c, time.perf_counter() - t
+REASON = "certified at the recorded mu_max (friction) or mu (velocity)"
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="data")
     ap.add_argument("--all", action="store_true",
-                    help="also re-certify every record at its design μ")
+                    help="also re-certify every velocity record at its design μ")
+    ap.add_argument("--write", action="store_true",
+                    help="rewrite the re-certified records and rebuild summary.csv")
     ap.add_argument("--out", default=None, help="JSON lines, one per re-certified record")
     args = ap.parse_args(argv)
     files = sorted(Path(args.data, "runs").rglob("*.json"))
@@ -76,34 +67,48 @@ def main(argv=None):
           f"{statistics.median(excess) if excess else 0:.4g}, max {max(excess, default=0):.4g}")
 
     out = open(args.out, "w") if args.out else None
-    jobs = [(f, r, "mu_max") for f, r in recs if r["objective"] == "friction"]
+    jobs = [(f, r) for f, r in recs if r["objective"] == "friction"]
     if args.all:
-        jobs += [(f, r, "mu") for f, r in recs]
+        jobs += [(f, r) for f, r in recs if r["objective"] != "friction"]
     res = Counter()
-    times = {"mu_max": [], "mu": []}
-    for f, r, at in jobs:
-        mu = r["result"]["mu_max"] if at == "mu_max" else r["task"]["mu"]
-        c, dt = _recertify(r, mu)
-        times[at].append(dt)
-        res[(at, "violations" if c.violations else "clean",
-             "incomplete" if c.stats["incomplete"] else "complete")] += 1
+    times = {"friction": [], "velocity": []}
+    for f, r in jobs:
+        done = r["certification"].get("recomputed", {})
+        if args.write and done.get("reason") == REASON and done.get("git") == git_revision():
+            continue                                   # written by an interrupted pass
+        t = time.perf_counter()
+        new = recertify(r, REASON)
+        dt = time.perf_counter() - t
+        times[r["objective"]].append(dt)
+        c, nr = new["certification"], new["result"]
+        res[(r["objective"], "violations" if c["violations"] else "clean",
+             "incomplete" if c["incomplete_states"] else "complete")] += 1
+        changed = [k for k in ("status", "mu_max") if nr[k] != r["result"][k]]
+        for k in changed:
+            res[(r["objective"], f"{k} changed", "")] += 1
         if out:
-            out.write(json.dumps({"file": str(f), "at": at, "mu": mu,
-                                  "violations": c.violations, "min_margin": c.min_margin,
-                                  "incomplete": c.stats["incomplete"],
-                                  "configurations": c.stats["configurations"],
-                                  "seconds": round(dt, 3)}) + "\n")
+            out.write(json.dumps({"file": str(f), "mu": c["mu_range"][1],
+                                  "violations": c["violations"], "min_margin": c["min_margin"],
+                                  "incomplete": c["incomplete_states"],
+                                  "configurations": c["configurations"],
+                                  "status": nr["status"], "mu_max": nr["mu_max"],
+                                  "old_mu_max": r["result"]["mu_max"],
+                                  "max_vm": c["max_vm"], "seconds": round(dt, 3)}) + "\n")
             out.flush()
+        if args.write:
+            write_record(new, f)
     if out:
         out.close()
-    for at, label in (("mu_max", "3. friction records re-certified at their μ_max"),
-                      ("mu", "   every record re-certified at its design μ")):
-        if not times[at]:
+    for obj, label in (("friction", "3. friction records re-certified at their μ_max"),
+                       ("velocity", "   velocity records re-certified at their design μ")):
+        if not times[obj]:
             continue
-        counts = {k[1:]: v for k, v in res.items() if k[0] == at}
-        print(f"{label}: {len(times[at])} in {sum(times[at]):.0f} s (median "
-              f"{statistics.median(times[at]):.2f} s, max {max(times[at]):.2f} s per record); "
-              + ", ".join(f"{a}+{b} {n}" for (a, b), n in sorted(counts.items())))
+        counts = {k[1:]: v for k, v in res.items() if k[0] == obj}
+        print(f"{label}: {len(times[obj])} in {sum(times[obj]):.0f} s (median "
+              f"{statistics.median(times[obj]):.2f} s, max {max(times[obj]):.2f} s per record); "
+              + ", ".join(f"{a}{'+' + b if b else ''} {n}" for (a, b), n in sorted(counts.items())))
+    if args.write:
+        print("wrote", write_summary(thesis_specs(), Path(args.data)))
 
 
 if __name__ == "__main__":

@@ -16,11 +16,10 @@ from admlib.geometry import Task, rect_task
 from admlib.motion import resolve_motion
 from admlib.metric import ideal_twist
 from admlib.records import check_record, validator
-from admlib.run import certified_mu, certified_note, optimize, summary
+from admlib.run import certified_mu, certified_note, optimize, recertify, summary
 from admlib.selection import GASettings, certify
-from admlib.selection import certify as certify_module
 from admlib.selection.common import status_of
-from admlib.selection.friction import _certified_mu
+from admlib.selection.friction import certified_mu_max
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = GASettings(generations=20, runs=1)
@@ -43,9 +42,9 @@ def test_status_rules():
     assert status_of(False, 0) == "infeasible"
 
 
-def test_a_certificate_at_its_point_budget_is_incomplete():
+def test_a_certificate_at_its_point_budget_is_incomplete(velocity_rec):
     task = rect_task(3.0, 0.3)
-    A = np.eye(3)
+    A = np.array(velocity_rec["result"]["admittance"])
     states = analyse(task).states
     c = certify(task, A, states, max_points=40)
     assert not c.complete and c.stats["incomplete"]
@@ -54,7 +53,7 @@ def test_a_certificate_at_its_point_budget_is_incomplete():
 
 def test_a_run_whose_certificate_stops_at_max_points_is_uncertified(monkeypatch):
     """Before: the status was 'optimal' whatever the certificate left unfinished."""
-    monkeypatch.setitem(certify_module.certify.__kwdefaults__, "max_points", 40)
+    monkeypatch.setitem(certify.__kwdefaults__, "max_points", 40)    # every caller's budget
     rec = optimize(rect_task(3.0, 0.3), "velocity", seed=1, settings=QUICK)
     assert rec["certification"]["incomplete_states"]
     assert rec["certification"]["violations"] == 0
@@ -89,10 +88,34 @@ def test_mu_max_is_lowered_to_what_the_certificate_covers(velocity_rec):
     states = analyse(task).states
     assert certify(task, A, states, mu=1.5).violations > 0
     tol = 0.02
-    mu, cert = _certified_mu(task, p, states, 1.5, tol, {})
+    mu, cert = certified_mu_max(task, p, states, 1.5, tol, {})
     assert task.mu <= mu < 1.5
     assert cert.violations == 0 and cert.mu == mu
     assert certify(task, A, states, mu=min(mu + tol, 1.5)).violations > 0
+
+
+def test_recertify_keeps_a_certified_friction_record(friction_rec):
+    new = recertify(friction_rec, "test")
+    assert new["result"]["status"] == friction_rec["result"]["status"] == "optimal"
+    assert new["result"]["mu_max"] == friction_rec["result"]["mu_max"]
+    assert new["certification"]["mu_range"] == [0.0, new["result"]["mu_max"]]
+    assert new["certification"]["recomputed"]["reason"] == "test"
+    again = recertify(new, "test")                     # one recomputation round, not two
+    assert len(again["certification"]["rounds"]) == len(new["certification"]["rounds"])
+
+
+def test_recertify_lowers_a_mu_max_its_certificate_does_not_cover(friction_rec):
+    """A friction record claiming μ_max 1.5 for this A: the certificate at 1.5 finds
+    violations, so μ_max becomes the largest μ certified, and the claim is kept as
+    ``uncertified_mu_max``."""
+    rec = json.loads(json.dumps(friction_rec))
+    rec["result"]["mu_max"] = 1.5
+    new = recertify(rec, "test")
+    r, c = new["result"], new["certification"]
+    assert r["mu_max_method"]["uncertified_mu_max"] == 1.5
+    assert 0.3 <= r["mu_max"] < 1.5 and c["mu_range"] == [0.0, r["mu_max"]]
+    assert c["violations"] == 0 and r["status"] == "optimal"
+    assert certified_mu(new) == r["mu_max"]
 
 
 def test_the_velocity_record_is_certified_only_at_its_design_mu(velocity_rec):

@@ -36,7 +36,7 @@ from .ga import GASettings, genetic_search
 from .local import pattern_search, polish
 from .problem import BOUND_HI, BOUND_LO, MU_CAP, Problem, evaluate
 
-__all__ = ["mu_max_of", "select_friction"]
+__all__ = ["mu_max_of", "certified_mu_max", "select_friction"]
 
 
 def mu_max_of(A, task: Task, cs: ConfigSet, *, hi: float = MU_CAP, tol: float = 1e-4) -> float:
@@ -162,7 +162,7 @@ def _round(n: int, cert) -> dict:
             "configurations": cert.stats["configurations"], "mu": cert.mu}
 
 
-def _certified_mu(task, p, states, hi, tol, timings):
+def certified_mu_max(task, p, states, hi, tol, timings):
     """The largest μ ∈ [task.mu, hi) whose certificate finds no violation, by bisection to
     ``tol`` (the certificate at ``hi`` found some), and that certificate; (task.mu and its
     certificate, with violations) when even the design μ fails."""
@@ -219,7 +219,7 @@ def select_friction(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
         known = [p] + known
     if cert.violations and mu_max > task.mu:
         method = {**method, "uncertified_mu_max": mu_max}
-        mu_max, cert = _certified_mu(task, p, states, mu_max, tol, timings)
+        mu_max, cert = certified_mu_max(task, p, states, mu_max, tol, timings)
         rounds.append(_round(len(rounds), cert))
     problem = Problem(task, cs, velocity, task.mu)
     ev = evaluate(p[None], problem)
