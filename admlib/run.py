@@ -28,6 +28,7 @@ from .selection import (GASettings, certify, lower_bound, mu_max_of, select_fric
                         select_velocity)
 from .selection.common import status_of
 from .selection.friction import certified_mu_max
+from .tolerances import TOUCH
 
 __all__ = ["optimize", "options_of", "GASettings", "git_revision", "record_status",
            "recertify", "certified_mu", "summary", "certified_note"]
@@ -119,11 +120,12 @@ def _least_margin(entries):
 
 
 def _certificate_vm(task: Task, A, grid):
-    """The largest Vm at μ' = μ over the certificate's points that are not assembled, and
-    where: (max_vm, {"state", "q"}), or (None, None) without such points."""
+    """The largest Vm at μ' = μ over the certificate's points that are not assembled (by
+    the velocity extremals' rule, y > y_s + TOUCH), and where: (max_vm, {"state",
+    "q"}), or (None, None) without such points."""
     if grid is None or not len(grid):
         return None, None
-    keep = np.nonzero(grid.q[:, 1] > task.y_assembled)[0]
+    keep = np.nonzero(grid.q[:, 1] > task.y_assembled + TOUCH)[0]
     if not len(keep):
         return None, None
     pts = grid.subset(keep)

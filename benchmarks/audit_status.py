@@ -11,13 +11,15 @@ Counts, over every record under ``data/runs`` (or ``--data``):
 3. friction records: the stored admittance re-certified at the record's own μ_max
    (:func:`admlib.run.recertify`), with the violations and incomplete states found, the
    μ_max lowered where the certificate finds violations, and the time taken; with
-   ``--all``, every velocity record is also re-certified at its design μ.
+   ``--velocity excess`` (or ``all``), the velocity records of 2 (or all) are also
+   re-certified at their design μ, and their max Vm recomputed.
 
 Prints the counts and the timings; ``--out FILE`` writes one JSON line per re-certified
 record.  With ``--write``, every re-certified friction record is rewritten with its
 recomputed certificate (:func:`admlib.run.recertify`: from the stored A, never by hand),
 and ``data/summary.csv`` is rebuilt from the records (:func:`admlib.sweep.write_summary`).
-Run: ``.venv/bin/python benchmarks/audit_status.py [--data data] [--all] [--write]``.
+Run: ``.venv/bin/python benchmarks/audit_status.py [--data data] [--velocity excess]
+[--write]``.
 """
 from __future__ import annotations
 
@@ -28,7 +30,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from admlib.records import read_record, write_record
+from admlib.records import write_record
 from admlib.run import git_revision, recertify
 from admlib.sweep import thesis_specs, write_summary
 
@@ -38,14 +40,15 @@ REASON = "certified at the recorded mu_max (friction) or mu (velocity)"
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="data")
-    ap.add_argument("--all", action="store_true",
-                    help="also re-certify every velocity record at its design μ")
+    ap.add_argument("--velocity", choices=("none", "excess", "all"), default="none",
+                    help="also re-certify velocity records at their design μ: those whose "
+                         "max_vm exceeds vm_worst (excess), or all")
     ap.add_argument("--write", action="store_true",
                     help="rewrite the re-certified records and rebuild summary.csv")
     ap.add_argument("--out", default=None, help="JSON lines, one per re-certified record")
     args = ap.parse_args(argv)
     files = sorted(Path(args.data, "runs").rglob("*.json"))
-    recs = [(f, read_record(f)) for f in files]
+    recs = [(f, json.loads(f.read_text())) for f in files]     # validated when rewritten
     recs = [(f, r) for f, r in recs if r["result"]["status"] != "failed"]
     print(f"{len(recs)} records under {args.data}/runs")
 
@@ -68,8 +71,11 @@ def main(argv=None):
 
     out = open(args.out, "w") if args.out else None
     jobs = [(f, r) for f, r in recs if r["objective"] == "friction"]
-    if args.all:
-        jobs += [(f, r) for f, r in recs if r["objective"] != "friction"]
+    vel = [(f, r) for f, r in recs if r["objective"] != "friction"]
+    if args.velocity == "excess":
+        vel = [(f, r) for f, r in vel if r["certification"]["max_vm"] is not None
+               and r["certification"]["max_vm"] > r["result"]["vm_worst"] * (1 + 1e-9)]
+    jobs += vel if args.velocity != "none" else []
     res = Counter()
     times = {"friction": [], "velocity": []}
     for f, r in jobs:
@@ -86,6 +92,8 @@ def main(argv=None):
         changed = [k for k in ("status", "mu_max") if nr[k] != r["result"][k]]
         for k in changed:
             res[(r["objective"], f"{k} changed", "")] += 1
+        if c["max_vm"] is not None and c["max_vm"] > nr["vm_worst"] * (1 + 1e-9):
+            res[(r["objective"], "max_vm still above vm_worst", "")] += 1
         if out:
             out.write(json.dumps({"file": str(f), "mu": c["mu_range"][1],
                                   "violations": c["violations"], "min_margin": c["min_margin"],
