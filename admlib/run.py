@@ -315,7 +315,8 @@ def summary(rec: dict, name: str | None = None) -> str:
     >>> print(summary(rec, "hexagon.record.json"))
     hexagon.record.json: optimal, certified for μ ≤ 0.3
       worst Vm 0.4083 over the velocity extremals (the objective; LB 0.4083)
-      worst Vm 0.4595 over the certificate's 7,334 points (E3-V3 at x -1.1, y 6.2, θ -0.087)
+      worst Vm 0.4595 over the certificate's 7,334 points (assembled ones excluded)
+        at E3-V3, q = (-1.1, 6.2, -0.087)
       min_margin 0.109; μ_max 0.712 on the constraint set, certified only for μ ≤ 0.3
     """
     r, c = rec["result"], rec.get("certification", {})
@@ -336,10 +337,11 @@ def summary(rec: dict, name: str | None = None) -> str:
              f"LB {r['vm_lower_bound']:.4f})"]
     if c.get("max_vm") is not None:
         at = c.get("max_vm_at")
-        where = (f" ({at['state']} at x {at['q'][0]:.4g}, y {at['q'][1]:.4g}, "
-                 f"θ {at['q'][2]:.4g})" if at else "")
         lines.append(f"  worst Vm {c['max_vm']:.4f} over the certificate's "
-                     f"{c['configurations']:,} points{where}")
+                     f"{c['configurations']:,} points (assembled ones excluded)")
+        if at:
+            lines.append(f"    at {at['state']}, q = ({at['q'][0]:.4g}, {at['q'][1]:.4g}, "
+                         f"{at['q'][2]:.4g})")
     mm = "—" if r["min_margin"] is None else f"{r['min_margin']:.4g}"
     mu_line = f"  min_margin {mm}; μ_max {r['mu_max']:.4g} on the constraint set"
     if r["status"] == "optimal":

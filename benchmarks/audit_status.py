@@ -45,6 +45,8 @@ def main(argv=None):
                          "max_vm exceeds vm_worst (excess), or all")
     ap.add_argument("--write", action="store_true",
                     help="rewrite the re-certified records and rebuild summary.csv")
+    ap.add_argument("--reverse", action="store_true",
+                    help="work through the records in reverse order (a second process)")
     ap.add_argument("--out", default=None, help="JSON lines, one per re-certified record")
     args = ap.parse_args(argv)
     files = sorted(Path(args.data, "runs").rglob("*.json"))
@@ -78,7 +80,10 @@ def main(argv=None):
     jobs += vel if args.velocity != "none" else []
     res = Counter()
     times = {"friction": [], "velocity": []}
+    if args.reverse:
+        jobs = jobs[::-1]
     for f, r in jobs:
+        r = json.loads(f.read_text()) if args.write else r      # another pass may have run
         done = r["certification"].get("recomputed", {})
         if args.write and done.get("reason") == REASON and done.get("git") == git_revision():
             continue                                   # written by an interrupted pass

@@ -11,10 +11,10 @@ import shapely
 from shapely.geometry import Polygon
 
 from admlib.configs import ConfigSet
-from admlib.contact import analyse
+from admlib.contact import ASSEMBLED_TOL, analyse
 from admlib.geometry import Task, rect_task
 from admlib.motion import resolve_motion
-from admlib.metric import ideal_twist
+from admlib.metric import ideal_twist, velocity_metric
 from admlib.records import check_record, validator
 from admlib.run import certified_mu, certified_note, optimize, recertify, summary
 from admlib.selection import GASettings, certify
@@ -149,20 +149,32 @@ def _vm_monte_carlo(task, q, state, A, n=40_000, seed=0):
 
 
 def test_the_hexagon_example_shows_both_worst_vm():
-    """The example's objective (0.408) and its certificate's worst Vm (0.46) both appear,
-    named; the certificate's value is where it says it is (checked by Monte Carlo)."""
+    """Both worst Vm appear, named, and the certificate's is where it says it is (checked
+    by Monte Carlo over the peg's area).  The certificate's 0.4595 of the earlier record
+    came from points 6.6e-11 above y_s, which the velocity extremals' rule counts as
+    assembled: by the same rule, the certificate's worst Vm is the objective's."""
     rec = json.loads((ROOT / "examples" / "hexagon.record.json").read_text())
     assert validator("run-record").is_valid(rec)
     r, c = rec["result"], rec["certification"]
-    assert c["max_vm"] > r["vm_worst"] + 0.01
     text = summary(rec)
     assert f"worst Vm {r['vm_worst']:.4f} over the velocity extremals (the objective" in text
     assert f"worst Vm {c['max_vm']:.4f} over the certificate's" in text
     task = Task.from_json(rec["task"])
     at = c["max_vm_at"]
     A = np.array(r["admittance"])
+    assert at["q"][1] > task.y_assembled + ASSEMBLED_TOL
     vm = _vm_monte_carlo(task, np.array(at["q"]), at["state"], A)
     assert vm == pytest.approx(c["max_vm"], rel=0.01)
+    assert c["max_vm"] == pytest.approx(r["vm_worst"], rel=1e-9)
+    # the certificate's points at the assembled boundary have the larger Vm
+    cert = certify(task, A, analyse(task).states)
+    edge = np.nonzero(cert.points.q[:, 1] <= task.y_assembled + ASSEMBLED_TOL)[0]
+    assert len(edge)
+    pts = cert.points.subset(edge)
+    mot = resolve_motion(A[None], pts.wn, pts.wt, pts.nc, task.t0, task.mu)
+    k = int(np.argmax(velocity_metric(mot.t[0], ideal_twist(task, pts.q), task.peg)))
+    vm_edge = _vm_monte_carlo(task, pts.q[k], pts.ids[k], A)
+    assert vm_edge > c["max_vm"] + 0.03
 
 
 def test_no_function_over_80_lines():
