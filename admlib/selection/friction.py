@@ -176,10 +176,12 @@ def certified_mu_max(task, p, states, hi, tol, timings):
     return lo, cert
 
 
-def _best_seed(task, extra_seeds, cs, states, problem, above, timings):
-    """A known admittance with μ_max on ``cs`` at least the task's μ and above ``above``,
-    certified at that μ_max and force-guided on ``cs``: (params, μ_max, certificate,
-    evaluation) of the best such one, or None (module docstring)."""
+def _best_seed(task, extra_seeds, cs, states, problem, above, tol, timings):
+    """A known admittance force-guided on ``cs`` whose certified μ_max (its μ_max on
+    ``cs``, lowered as in :func:`certified_mu_max` where its certificate finds violations)
+    is at least the task's μ and above ``above``: (params, μ_max, certificate, evaluation,
+    its constraint μ_max when lowered else None) of the first such one by μ_max on ``cs``,
+    or None (module docstring)."""
     P = np.clip(np.array([params_from_admittance(a) for a in extra_seeds]), BOUND_LO, BOUND_HI)
     t = time.perf_counter()
     mus = np.array([mu_max_of(admittance_from_params(q), task, cs) for q in P])
@@ -187,10 +189,15 @@ def _best_seed(task, extra_seeds, cs, states, problem, above, timings):
     for i in np.argsort(-mus, kind="stable"):
         if not (mus[i] >= task.mu and mus[i] > above + 1e-9):
             break
-        c = _certify(task, P[i], states, float(mus[i]), timings)
         ev_i = evaluate(P[i][None], problem)
-        if c.violations == 0 and bool(ev_i.feasible[0]):
-            return P[i], float(mus[i]), c, ev_i
+        if not bool(ev_i.feasible[0]):
+            continue
+        mu, c, lowered = float(mus[i]), _certify(task, P[i], states, float(mus[i]), timings), None
+        if c.violations and mu > task.mu:
+            lowered = mu
+            mu, c = certified_mu_max(task, P[i], states, mu, tol, timings)
+        if c.violations == 0 and mu > above + 1e-9:
+            return P[i], mu, c, ev_i, lowered
     return None
 
 
@@ -231,12 +238,15 @@ def select_friction(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
     # below its own seeds
     if extra_seeds is not None and len(extra_seeds):
         best = _best_seed(task, extra_seeds, cs, states, problem,
-                          mu_max if feasible and not cert.violations else -np.inf, timings)
+                          mu_max if feasible and not cert.violations else -np.inf, tol,
+                          timings)
         if best is not None:
-            p, mu_max, cert, ev = best
+            p, mu_max, cert, ev, lowered = best
             feasible, chosen = True, "seed"
             rounds.append(_round(len(rounds), cert))
-            method = {**method, "source": "seed", "seed_mu_max": mu_max}
+            method = {k: v for k, v in method.items() if k != "uncertified_mu_max"}
+            method.update(source="seed", seed_mu_max=mu_max,
+                          **({"uncertified_mu_max": lowered} if lowered else {}))
     sel = Selection(status_of(feasible, cert.violations, cert.stats["incomplete"]), p,
                     admittance_from_params(p), float(ev.worst[0]), float(ev.worst[0]),
                     float(ev.min_margin[0]), cs, rounds, timings, evals + problem.evaluations,
