@@ -11,7 +11,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from admlib.configs import ConfigSet
-from admlib.contact import ASSEMBLED_TOL, analyse
+from admlib.contact import analyse
 from admlib.geometry import Task, rect_task
 from admlib.motion import resolve_motion
 from admlib.metric import ideal_twist, velocity_metric
@@ -20,6 +20,7 @@ from admlib.run import certified_mu, certified_note, optimize, recertify, summar
 from admlib.selection import GASettings, certify
 from admlib.selection.common import status_of
 from admlib.selection.friction import certified_mu_max
+from admlib.tolerances import TOUCH
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = GASettings(generations=20, runs=1)
@@ -162,13 +163,13 @@ def test_the_hexagon_example_shows_both_worst_vm():
     task = Task.from_json(rec["task"])
     at = c["max_vm_at"]
     A = np.array(r["admittance"])
-    assert at["q"][1] > task.y_assembled + ASSEMBLED_TOL
+    assert at["q"][1] > task.y_assembled + TOUCH
     vm = _vm_monte_carlo(task, np.array(at["q"]), at["state"], A)
     assert vm == pytest.approx(c["max_vm"], rel=0.01)
     assert c["max_vm"] == pytest.approx(r["vm_worst"], rel=1e-9)
     # the certificate's points at the assembled boundary have the larger Vm
     cert = certify(task, A, analyse(task).states)
-    edge = np.nonzero(cert.points.q[:, 1] <= task.y_assembled + ASSEMBLED_TOL)[0]
+    edge = np.nonzero(cert.points.q[:, 1] <= task.y_assembled + TOUCH)[0]
     assert len(edge)
     pts = cert.points.subset(edge)
     mot = resolve_motion(A[None], pts.wn, pts.wt, pts.nc, task.t0, task.mu)
