@@ -295,7 +295,7 @@ def test_held_force_margin_is_linear_in_A_and_signs_the_bound():
 
 def test_force_bound_against_simulated_peak_forces():
     """The simulator's per-path peak φ equals the largest φ that contact_forces gives on
-    the configurations the path visited; a bound just above it holds there and a bound
+    the configurations the path visited (where the Coulomb motion there is unique); a bound just above it holds there and a bound
     below it fails there."""
     from admlib.simulate import random_starts, simulate
     f = glob.glob("data/runs/rect/velocity/rect-ar06.00-mu0.30-*.json")[0]
@@ -310,11 +310,14 @@ def test_force_bound_against_simulated_peak_forces():
         if not held or r.phi_max[k] <= 0:
             continue
         cs = ConfigSet.from_ids(task, [p["state"][j] for j in held], p["q"][held])
-        phi = contact_forces(A[None], cs.wn, cs.wt, cs.nc, task.t0, task.mu)[0]
+        # the simulator resolves the full Coulomb model (sticking included): a nominal
+        # twist per configuration makes contact_forces use resolve_coulomb too
+        t0 = nominal_twists(cs.q, "tool")
+        phi = contact_forces(A[None], cs.wn, cs.wt, cs.nc, t0, task.mu)[0]
         peak = np.nanmax(phi)
         assert peak == pytest.approx(r.phi_max[k], rel=1e-6)
         for scale, sign in ((1.001, 1), (0.9, -1)):
-            fm = force_margin(A[None], cs.wn, cs.wt, cs.nc, task.t0, task.mu,
+            fm = force_margin(A[None], cs.wn, cs.wt, cs.nc, t0, task.mu,
                               phi_max=scale * r.phi_max[k])[0]
             assert (np.nanmin(fm) >= 0) == (sign > 0)
         checked += 1
