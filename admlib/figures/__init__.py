@@ -37,7 +37,7 @@ from __future__ import annotations
 
 from ..paths import BUILD_DIR, FIGURES_DIR, NOTEBOOKS_DIR, REPO, SMOKE_CACHE
 from .base import (APPENDIX, CH6_AR, CH6_MU, CHAPTER, IN_HOLE, MU_COLOR, MUS, NO2P_MU, NOTEBOOK,
-                   SHAPES, SMOKE_AR, SMOKE_GENERATIONS)
+                   SHAPES, SMOKE_AR, SMOKE_GENERATIONS, peg_name)
 from .concepts import (draw_configuration, draw_extremals, draw_task, plot_assembled_extremal,
                        plot_bounds, plot_box_extremals, plot_compliance_center,
                        plot_configurations, plot_constraint_extremals, plot_contact_state,
@@ -45,7 +45,8 @@ from .concepts import (draw_configuration, draw_extremals, draw_task, plot_assem
                        plot_ideal_motion, plot_impossible_extremal, plot_instant_centres,
                        plot_shapes, plot_variables, plot_velocity_extremals)
 from .driver import add_commands, notebook_parameters, notebooks, run_notebooks
-from .manifest import Row, Show, figure, manifest_markdown, manifest_rows, save
+from .manifest import (Row, Show, figure, figure_html, manifest_markdown, manifest_rows, png_size,
+                       save)
 from .runs import MissingRun, NoData, Runs, load_run, load_runs, motion_at, shape_specs, smoke_specs
 from .surfaces import (dominating_single_state, in_hole_state, plot_corners, plot_state,
                        plot_surface, surface, surface_summary)
@@ -60,9 +61,9 @@ __all__ = [
     # folders and constants
     "REPO", "FIGURES_DIR", "BUILD_DIR", "NOTEBOOKS_DIR", "SMOKE_CACHE", "SHAPES", "MUS",
     "CHAPTER", "APPENDIX", "NOTEBOOK", "NO2P_MU", "SMOKE_AR", "SMOKE_GENERATIONS", "CH6_AR",
-    "CH6_MU", "IN_HOLE", "MU_COLOR",
+    "CH6_MU", "IN_HOLE", "MU_COLOR", "peg_name",
     # manifest
-    "Row", "manifest_rows", "manifest_markdown", "figure", "Show", "save",
+    "Row", "manifest_rows", "manifest_markdown", "figure", "figure_html", "png_size", "Show", "save",
     # runs
     "Runs", "NoData", "MissingRun", "load_runs", "load_run", "shape_specs", "smoke_specs",
     "motion_at",

@@ -13,7 +13,8 @@ from ..paths import FIGURES_DIR
 from .base import (APPENDIX, CHAPTER, DPI, MUS, NO2P_MU, NOTEBOOK, PDF_META, PNG_META, SHAPES,
                    mu_slug, plt)
 
-__all__ = ["Row", "manifest_rows", "manifest_markdown", "figure", "Show", "save"]
+__all__ = ["Row", "manifest_rows", "manifest_markdown", "figure", "figure_html", "png_size", "Show",
+           "save"]
 
 
 @dataclass(frozen=True)
@@ -151,25 +152,52 @@ def figure(key: str, shape: str | None = None) -> Row:
     return hit[0]
 
 
+def png_size(png) -> tuple[int, int]:
+    """Width and height in pixels of a PNG file (from its IHDR chunk)."""
+    head = Path(png).read_bytes()[:24]
+    if head[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError(f"{png} is not a PNG file")
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+def figure_html(row: Row, png, animation=None) -> str:
+    """A figure as HTML: the PNG (or, for an animation, its GIF) inline as a data URI, with
+    the caption as its alt text and below it, anchored at the stem.  It is shown at the
+    figure's own size (96 CSS px per inch of the matplotlib figure, so text is the same size
+    in every figure) and never wider than the page (``max-width: 100%``)."""
+    import base64
+    from html import escape
+    w_px, _ = png_size(png)
+    width = round(w_px * 96 / DPI)
+    src, mime = (Path(animation), "image/gif") if animation else (Path(png), "image/png")
+    data = base64.b64encode(src.read_bytes()).decode()
+    alt = escape(f"Fig {row.number}: {row.caption}", quote=True)
+    return (f'<figure id="{row.stem}" class="admlib-figure">'
+            f'<img src="data:{mime};base64,{data}" alt="{alt}" '
+            f'style="width: {width}px; max-width: 100%; height: auto">'
+            f'<figcaption><b>Fig {row.number}</b> · {escape(row.caption)} · '
+            f'<code>{row.stem}</code></figcaption></figure>')
+
+
 class Show:
     """The notebooks' one display helper: ``show = Show(figures_dir[, shape])``, then
     ``show(fig, "2.1")`` (or ``show(fig, "vm")`` in a shape chapter) saves the figure under
     its manifest name (:func:`save`) and displays it with its number, caption and
-    identifier, anchored at the stem."""
+    identifier, anchored at the stem (:func:`figure_html`); ``animation=`` a GIF written
+    beside it (``insertion_plots.save_gif``) displays the animation instead of the PNG.
+    It returns nothing, so a cell that ends with it prints no repr."""
 
     def __init__(self, figures_dir=FIGURES_DIR, shape: str | None = None):
         self.figures_dir, self.shape = Path(figures_dir or FIGURES_DIR), shape
 
-    def __call__(self, fig, key: str) -> Row:
-        from html import escape
+    def row(self, key: str) -> Row:
+        return figure(key, self.shape)
 
-        from IPython.display import HTML, Image, display
-        row = figure(key, self.shape)
+    def __call__(self, fig, key: str, animation=None) -> None:
+        from IPython.display import HTML, display
+        row = self.row(key)
         png = save(fig, row.stem, self.figures_dir)[0]
-        display(Image(filename=str(png), width=640))
-        display(HTML(f'<p id="{row.stem}" class="admlib-figure"><b>Fig {row.number}</b> · '
-                     f'{escape(row.caption)} · <code>{row.stem}</code></p>'))
-        return row
+        display(HTML(figure_html(row, png, animation)))
 
 
 _STEMS: set[str] = set()

@@ -1,14 +1,15 @@
 """Figures of the insertion chapter (notebooks/08-insertion.ipynb), from the cached
-Monte Carlo rollouts (:mod:`admlib.simulate.report`).
+Monte Carlo rollouts (:mod:`admlib.figures.insertion_data`).
 
-:data:`ROWS` are the chapter's manifest rows (number, stem, notebook, data read,
-caption); :func:`save` writes ``<stem>.png`` and ``.pdf`` byte-reproducibly (no
-software version or date, fixed dpi, the repository's matplotlibrc) and
-:func:`save_gif` an animation with matplotlib's Pillow writer (GIF frames carry no
-date either: the same data give the same bytes).
+The chapter's manifest rows are in :mod:`admlib.figures.manifest` (figs 8.1–8.14); a
+figure is saved and shown with :class:`admlib.figures.Show` (``show(fig, "8.1")``,
+byte-reproducible PNG and PDF) and an animation written by :func:`save_gif` with
+matplotlib's Pillow writer (GIF frames carry no date either: the same data give the same
+bytes), then shown with ``show(last_frame, "8.9", animation=gif)``.
 
->>> [r[1] for r in ROWS][:2]
-['fig-8-1-success-mu03', 'fig-8-2-success-mu07']
+>>> from admlib.figures import figure
+>>> figure("8.9").stem
+'fig-8-9-animation-rect'
 """
 from __future__ import annotations
 
@@ -17,82 +18,26 @@ from pathlib import Path
 import numpy as np
 from matplotlib.patches import Polygon as _Poly
 
-from ..figures.base import plt                       # the backend is chosen there, once
-from ..figures.manifest import save as _save
 from ..geometry import peg_world, tip_world
-from .report import NAMES, PATH_AR, PATH_MU, MonteCarlo, failures, excursions, strip_starts
+from .base import plt                       # the backend is chosen there, once
+from .insertion_data import (NAMES, PATH_AR, PATH_MU, MonteCarlo, excursions, failures,
+                             strip_starts)
+from .manifest import figure
 
-__all__ = ["ROWS", "NOTEBOOK", "row", "Show", "save", "save_gif", "plot_success", "plot_times", "plot_force",
-           "plot_paths", "animate", "plot_failures", "plot_excursions", "plot_excursion_path"]
+__all__ = ["COLOR", "save_gif", "plot_success", "plot_times", "plot_force", "plot_paths",
+           "animate", "plot_failures", "plot_excursions", "plot_excursion_path"]
 
-NOTEBOOK = "08-insertion"
-_RO = "data/rollouts"
-ROWS = [("8.1", "fig-8-1-success-mu03", NOTEBOOK, _RO, "assembled share vs AR, each shape and admittance, μ 0.3"),
-        ("8.2", "fig-8-2-success-mu07", NOTEBOOK, _RO, "assembled share vs AR, each shape and admittance, μ 0.7"),
-        ("8.3", "fig-8-3-times", NOTEBOOK, _RO, "insertion-time distributions, velocity- vs friction-selected"),
-        ("8.4", "fig-8-4-times-from-contact", NOTEBOOK, _RO, "time from the first contact, velocity- vs friction-selected"),
-        ("8.5", "fig-8-5-force", NOTEBOOK, _RO, "peak contact force against the admittance type"),
-        ("8.6", "fig-8-6-paths-rect", NOTEBOOK, _RO, "path strips, rect AR 6 μ 0.3 (states coloured)"),
-        ("8.7", "fig-8-7-paths-tri", NOTEBOOK, _RO, "path strips, tri AR 6 μ 0.3 (states coloured)"),
-        ("8.8", "fig-8-8-paths-stake", NOTEBOOK, _RO, "path strips, stake AR 6 μ 0.3 (states coloured)"),
-        ("8.9", "fig-8-9-animation-rect", NOTEBOOK, _RO, "last frame of the rect animation (.gif beside it)"),
-        ("8.10", "fig-8-10-animation-tri", NOTEBOOK, _RO, "last frame of the tri animation (.gif beside it)"),
-        ("8.11", "fig-8-11-animation-stake", NOTEBOOK, _RO, "last frame of the stake animation (.gif beside it)"),
-        ("8.12", "fig-8-12-failures", NOTEBOOK, f"{_RO}, data/runs", "failed paths of certified admittances: start, path, why"),
-        ("8.13", "fig-8-13-excursions", NOTEBOOK, _RO, "how often and how far paths leave the certified bounds"),
-        ("8.14", "fig-8-14-excursion-path", NOTEBOOK, _RO, "a path that leaves the bounds: θ(t) and x_T(t)")]
-STEMS = {r[1] for r in ROWS}
-COLOR = {"velocity": "tab:blue", "friction": "tab:orange", "rcc": "tab:green", "identity": "tab:gray"}
+COLOR = {"velocity": "tab:blue", "friction": "tab:orange", "rcc": "tab:green",
+         "identity": "tab:gray"}
 FIXED_STYLE = dict(facecolor="0.85", edgecolor="0.2", lw=0.8)
 SHAPE_NAME = {"rect": "rectangular", "tri": "triangular", "stake": "stake"}
 
 
-def row(key: str) -> tuple:
-    """The manifest row of a figure number (``"8.1"``) or stem."""
-    for r in ROWS:
-        if key in (r[0], r[1]):
-            return r
-    raise KeyError(f"no figure {key!r} in {NOTEBOOK} (admlib.simulate.plots.ROWS)")
-
-
-def _check(stem):
-    if stem not in STEMS:
-        raise ValueError(f"figure {stem!r} is not a manifest row of {NOTEBOOK} (admlib.simulate.plots.ROWS)")
-
-
-class Show:
-    """The chapter's display helper, as :class:`admlib.figures.Show`: ``show =
-    Show(figures_dir)``, then ``show(fig, "8.1")`` saves the figure under its manifest
-    name (:func:`save`) and displays it with its number, caption and identifier,
-    anchored at the stem."""
-
-    def __init__(self, figures_dir):
-        self.figures_dir = Path(figures_dir)
-
-    def __call__(self, fig, key: str) -> tuple:
-        from html import escape
-
-        from IPython.display import HTML, Image, display
-        r = row(key)
-        png = save(fig, r[1], self.figures_dir)[0]
-        display(Image(filename=str(png), width=720))
-        display(HTML(f'<p id="{r[1]}" class="admlib-figure"><b>Fig {r[0]}</b> · '
-                     f'{escape(r[4])} · <code>{r[1]}</code></p>'))
-        return r
-
-
-def save(fig, stem: str, figures_dir) -> list[Path]:
-    """``<stem>.png`` and ``.pdf``, byte-reproducibly (:func:`admlib.figures.save`, checked
-    against this chapter's rows); closes the figure."""
-    _check(stem)
-    return _save(fig, stem, figures_dir, check=False)
-
-
 def save_gif(anim, key: str, figures_dir, fps: int = 10, dpi: int = 60) -> Path:
-    """``<stem>.gif`` of a figure number or stem, with matplotlib's Pillow writer;
-    closes the figure."""
+    """``<stem>.gif`` of a chapter-8 figure number (``"8.9"``), with matplotlib's Pillow
+    writer; closes the figure and returns the path."""
     from matplotlib.animation import PillowWriter
-    stem = row(key)[1]
+    stem = figure(key).stem
     p = Path(figures_dir) / f"{stem}.gif"
     p.parent.mkdir(parents=True, exist_ok=True)
     anim.save(p, writer=PillowWriter(fps=fps), dpi=dpi)
