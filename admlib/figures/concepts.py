@@ -19,9 +19,9 @@ from ..geometry import Task, make_task, peg_world, penetration_depth, polygon_ce
 from ..metric import ideal_twist, second_moments, velocity_metric
 from ..reduction import vertex_velocities
 from ..surfaces import box_corners
-from .base import SHAPES, legend, new_figure, peg_name, plt
+from .base import legend, new_figure, plt
 from .runs import motion_at, tolerant
-from .drawing import draw_config, draw_configuration, draw_extremals
+from .drawing import draw_config
 
 __all__ = ["plot_contact_state", "plot_compliance_center", "plot_configurations",
            "plot_variables", "plot_box_extremals", "plot_ev_extremals",

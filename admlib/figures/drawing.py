@@ -19,15 +19,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from matplotlib.patches import FancyBboxPatch, Polygon as _Poly
+from matplotlib.patches import Polygon as _Poly
 
-from ..configs import ConfigSet, contact_geometry, parse_state, single_config
-from ..geometry import Task, make_task, peg_world, penetration_depth, polygon_centroid, rot2
-from ..metric import ideal_twist, second_moments, velocity_metric
-from ..reduction import vertex_velocities
-from ..surfaces import box_corners
+from ..configs import ConfigSet, contact_geometry, parse_state
+from ..geometry import Task, make_task, peg_world, rot2
 from .base import SHAPES, legend, new_figure, peg_name, plt
-from .runs import motion_at, tolerant
 
 __all__ = ["FIXED_STYLE", "PEG_STYLE", "draw_task", "draw_configuration", "draw_extremals",
            "draw_config", "plot_dims", "plot_features", "plot_bounds", "plot_shapes"]

@@ -12,7 +12,8 @@ import numpy as np
 from ..configs import contact_geometry, parse_state
 from ..surfaces import middle_config, vm_surface
 from .base import IN_HOLE, legend, new_figure, peg_name, plt
-from .concepts import draw_config, plot_box_extremals
+from .concepts import plot_box_extremals
+from .drawing import draw_config
 from .runs import MissingRun, record_task, tolerant
 
 __all__ = ["surface", "dominating_single_state", "in_hole_state", "plot_surface", "plot_state",
