@@ -117,11 +117,39 @@ def test_vm_plot_draws_each_records_worst_vm_bound_and_infeasible_runs():
     crosses = [list(zip(ln.get_xdata(), ln.get_ydata())) for ln in ax.lines
                if ln.get_label() == "infeasible (least-violating A)"]
     want = []
-    for mu in F.MUS:                              # one set of crosses per μ, in order
+    for mu in sorted(F.MUS, reverse=True):        # one set of crosses per μ, in drawing order
         ar, res = _records(pairs, mu=mu)
         want.append([(a, r["vm_worst"]) for a, r in zip(ar, res) if r["status"] != "optimal"])
     assert crosses == want and all(want)
     assert "nominal speed" in ax.get_ylabel()
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("plot,labels", [
+    (lambda r: F.plot_vm(r), ["Vm, μ = 0.7", "Vm, μ = 0.5", "Vm, μ = 0.3"]),
+    (lambda r: F.plot_no2p(r, 0.7), ["no two-point constraints", "all constraints"])])
+def test_vm_plots_keep_every_series_visible_where_they_coincide(plot, labels):
+    """Figs 3.11 and 3.14 (issue 18): series that lie on one another stay visible. Each
+    later series is drawn above the earlier ones with a smaller marker, so the earlier
+    ones' markers show around it; LB is a band wider than every line; and the strip above
+    draws each optimal run's Vm − LB, so a series on the bound is seen at 0."""
+    pairs = _fake_pairs()
+    runs = F.Runs("rect", pairs)
+    fig = plot(runs)
+    ax, gap = fig.axes
+    lines = [next(ln for ln in ax.lines if ln.get_label() == lab) for lab in labels]
+    for a, b in zip(lines, lines[1:]):
+        assert b.get_zorder() > a.get_zorder() and b.get_markersize() < a.get_markersize()
+        assert a.get_marker() != b.get_marker()
+    lb = next(ln for ln in ax.lines if ln.get_label().startswith("lower bound LB"))
+    assert lb.get_zorder() < min(ln.get_zorder() for ln in lines)
+    assert lb.get_linewidth() > 3 * max(ln.get_linewidth() for ln in lines)
+    for ln in lines:
+        x, y = _line(gap, ln.get_label())
+        vm, lbv = ln.get_xydata()[:, 1], np.interp(x, *lb.get_xydata().T)
+        ok = ~np.isnan(y)
+        assert ok.sum() == len(x) - 1                       # AR index 0 is infeasible
+        assert np.allclose(y[ok], (vm - lbv)[ok])
     plt.close(fig)
 
 
@@ -465,7 +493,7 @@ def test_source_notebooks_are_clean_and_parameterised(nb):
     src = "\n".join(c.source for c in code)
     assert "F.save(" not in src and "lambda" not in src and '"fig-' not in src
     shape = re.search(r'^shape = "(\w+)"', code[0].source, re.M)
-    keys = re.findall(r'^\s*show\(.*, "([^"]+)"\)\s*$', src, re.M)
+    keys = re.findall(r'^\s*show\(.*?, "([^"]+)"(?:, animation=.*)?\)\s*$', src, re.M)
     shown = [F.figure(k, shape.group(1) if shape else None).stem for k in keys]
     mine = [r.stem for r in F.manifest_rows() if r.notebook == nb.stem]
     assert sorted(shown) == sorted(mine)
@@ -482,6 +510,31 @@ def test_run_notebooks_refuses_undeclared_parameters(tmp_path):
                         parameters={"shape": "tri"})
 
 
+def test_show_writes_figures_only_at_commit(tmp_path, capsys):
+    """A chapter's figures reach figures_dir only at ``show.commit()``, its last cell: a
+    notebook that fails half-way leaves no partial set (issue 18 item 10).  Each figure is
+    shown as HTML with its caption as alt text and at its own size."""
+    figs = tmp_path / "figures"
+    show = F.Show(figs)
+    fig, ax = plt.subplots(figsize=(3, 2))
+    ax.plot([0, 1])
+    assert show(fig, "1.2") is None                       # no repr in the notebook
+    html = capsys.readouterr().out
+    assert not figs.exists()
+    assert sorted(p.name for p in show.staging.iterdir()) == ["fig-1-2-contact-state.pdf",
+                                                              "fig-1-2-contact-state.png"]
+    png = show.staging / "fig-1-2-contact-state.png"
+    assert F.png_size(png) == (450, 300)                  # 3 × 2 in at 150 dpi
+    row = F.figure("1.2")
+    page = F.figure_html(row, png)
+    assert f'alt="Fig 1.2: {row.caption}"' in page and "width: 288px; max-width: 100%" in page
+    assert "HTML object" in html or "IPython.core.display.HTML" in html
+    staging = show.staging
+    moved = show.commit()
+    assert sorted(p.name for p in figs.iterdir()) == sorted(p.name for p in moved)
+    assert len(moved) == 2 and not staging.exists()
+
+
 def test_figure_keys_resolve_to_one_manifest_row():
     assert F.figure("2.1").stem == "fig-2-1-flowchart"
     assert F.figure("vm", "stake").stem == "fig-5-11-vm-stake"
@@ -493,7 +546,7 @@ def test_figure_keys_resolve_to_one_manifest_row():
 
 
 # ---------------------------------------------------------------------------
-# Drawing helpers (admlib.figures.concepts)
+# Drawing helpers (admlib.figures.drawing)
 # ---------------------------------------------------------------------------
 def test_drawing_helpers_draw_the_parts_where_they_are():
     import matplotlib

@@ -30,10 +30,11 @@ def executed(tmp_path_factory):
             "total": time.perf_counter() - t}
 
 
-def _stdout(path) -> str:
+def _markdown(path) -> str:
+    """The Markdown the notebook's code cells displayed."""
     nb = nbformat.read(path, as_version=4)
-    return "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
-                   for o in c.get("outputs", []) if o.get("output_type") == "stream")
+    return "\n".join(o.get("data", {}).get("text/markdown", "") for c in nb.cells
+                     if c.cell_type == "code" for o in c.get("outputs", []))
 
 
 def _execute(nb, tmp_path, **parameters):
@@ -77,7 +78,8 @@ def test_a_shape_chapter_reads_the_smoke_set_of_its_shape(executed, nb):
     and the cache it read from is the one given (the runs are there, nowhere else)."""
     shape = CHAPTERS[nb]
     n = len(F.smoke_specs(shape))
-    assert re.search(rf"^{n} runs$", _stdout(executed["executed"] / f"{nb}.ipynb"), re.M)
+    assert re.search(rf"^{n} run records of the ", _markdown(executed["executed"] / f"{nb}.ipynb"),
+                     re.M)
     assert len(list((executed["cache"] / "runs" / shape).glob("*/*.json"))) == n
 
 
@@ -96,14 +98,19 @@ def test_data_dir_takes_effect(tmp_path, nb):
     assert list(empty.iterdir()) == []                    # and wrote nothing there
 
 
-@pytest.mark.parametrize("nb,other", [("03-rectangular", "tri"), ("04-triangular", "stake"),
-                                      ("05-stake", "rect")])
-def test_shape_takes_effect(tmp_path, nb, other):
-    """A shape chapter run with another shape loads that shape's runs."""
+@pytest.mark.parametrize("nb,other", [("03-rectangular", "tri"), ("03-rectangular", "stake"),
+                                      ("04-triangular", "rect"), ("05-stake", "hex")])
+def test_a_shape_chapter_refuses_another_shape_and_writes_nothing(tmp_path, nb, other):
+    """Issue 18 item 10: a shape chapter's prose is about its own peg, so ``-p shape X``
+    for another X stops in the first code cell with one clear line naming the value and
+    the chapter to run, and leaves no figure behind (the chapter wrote 24 files before
+    failing at its cell 14)."""
     with pytest.raises(pm.PapermillExecutionError) as e:
-        _execute(nb, tmp_path, shape=other, data_dir=str(tmp_path), smoke=False,
+        _execute(nb, tmp_path, shape=other, data_dir=str(tmp_path / "cache"), smoke=True,
                  allow_missing=False)
-    assert f"600 of 600 {other} runs are missing" in e.value.evalue
+    assert e.value.ename == "ValueError"
+    assert e.value.evalue.startswith(f"shape={other!r}: {nb} is the {CHAPTERS[nb]} chapter")
+    assert not (tmp_path / "figures").exists() and not (tmp_path / "cache").exists()
 
 
 def test_allow_missing_takes_effect(executed, tmp_path):

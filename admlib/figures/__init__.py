@@ -16,11 +16,18 @@ path per kind of figure.  The package by role:
   labelled placeholder;
 - :mod:`~admlib.figures.sweeps`: results against the aspect ratio (chapters 3–5,
   appendices A–D);
-- :mod:`~admlib.figures.concepts`: tasks, contact configurations and extremals
-  (chapters 1–2 and the task figures), and the ``draw_*`` helpers;
+- :mod:`~admlib.figures.drawing`: the ``draw_*`` helpers (tasks, contact configurations,
+  extremals) and the task figures;
+- :mod:`~admlib.figures.concepts`: the concept figures of chapters 1–2;
 - :mod:`~admlib.figures.surfaces`: Vm over a state's (δ, θ) box (chapter 6; the
   configurations and motions come from :mod:`admlib.surfaces`);
 - :mod:`~admlib.figures.tables`: the comparison tables (docs/theory.md §12);
+- :mod:`~admlib.figures.findings`: the shape chapters' findings as sentences computed
+  from the runs (every number the prose of chapters 3–5 states);
+- :mod:`~admlib.figures.insertion_data`, :mod:`~admlib.figures.insertion_report` and
+  :mod:`~admlib.figures.insertion_plots`: chapter 8, the Monte Carlo rollouts as data,
+  tables and figures (imported as modules; :mod:`admlib.simulate` is the physics and
+  imports nothing from here);
 - :mod:`~admlib.figures.driver`: ``python -m admlib figures [--recompute] [--smoke]
   [--only NB]`` executes ``notebooks/*.ipynb`` with papermill into ``build/notebooks/``.
 
@@ -37,14 +44,17 @@ from __future__ import annotations
 
 from ..paths import BUILD_DIR, FIGURES_DIR, NOTEBOOKS_DIR, REPO, SMOKE_CACHE
 from .base import (APPENDIX, CH6_AR, CH6_MU, CHAPTER, IN_HOLE, MU_COLOR, MUS, NO2P_MU, NOTEBOOK,
-                   SHAPES, SMOKE_AR, SMOKE_GENERATIONS, peg_name)
-from .concepts import (draw_configuration, draw_extremals, draw_task, plot_assembled_extremal,
-                       plot_bounds, plot_box_extremals, plot_compliance_center,
+                   SHAPES, SMOKE_AR, SMOKE_GENERATIONS, chapter_shape, peg_name)
+from .concepts import (plot_assembled_extremal, plot_box_extremals, plot_compliance_center,
                        plot_configurations, plot_constraint_extremals, plot_contact_state,
-                       plot_dims, plot_ev_extremals, plot_features, plot_flowchart,
-                       plot_ideal_motion, plot_impossible_extremal, plot_instant_centres,
-                       plot_shapes, plot_variables, plot_velocity_extremals)
+                       plot_ev_extremals, plot_flowchart, plot_ideal_motion,
+                       plot_impossible_extremal, plot_instant_centres, plot_variables,
+                       plot_velocity_extremals)
+from .drawing import (draw_configuration, draw_extremals, draw_task, plot_bounds, plot_dims,
+                      plot_features, plot_shapes)
 from .driver import add_commands, notebook_parameters, notebooks, run_notebooks
+from .findings import (bounds_markdown, components_markdown, detail_markdown, vm_markdown,
+                       ycc_markdown)
 from .manifest import (Row, Show, figure, figure_html, manifest_markdown, manifest_rows, png_size,
                        save)
 from .runs import MissingRun, NoData, Runs, load_run, load_runs, motion_at, shape_specs, smoke_specs
@@ -61,7 +71,7 @@ __all__ = [
     # folders and constants
     "REPO", "FIGURES_DIR", "BUILD_DIR", "NOTEBOOKS_DIR", "SMOKE_CACHE", "SHAPES", "MUS",
     "CHAPTER", "APPENDIX", "NOTEBOOK", "NO2P_MU", "SMOKE_AR", "SMOKE_GENERATIONS", "CH6_AR",
-    "CH6_MU", "IN_HOLE", "MU_COLOR", "peg_name",
+    "CH6_MU", "IN_HOLE", "MU_COLOR", "peg_name", "chapter_shape",
     # manifest
     "Row", "manifest_rows", "manifest_markdown", "figure", "figure_html", "png_size", "Show", "save",
     # runs
@@ -80,6 +90,8 @@ __all__ = [
     # surfaces
     "surface", "dominating_single_state", "in_hole_state", "plot_surface", "plot_state",
     "plot_corners", "surface_summary",
+    # findings (the shape chapters' prose, computed)
+    "vm_markdown", "components_markdown", "ycc_markdown", "detail_markdown", "bounds_markdown",
     # tables
     "THESIS", "THESIS_STATES", "comparison", "comparison_markdown", "states_markdown",
     "gap_markdown", "appendix_markdown",

@@ -13,7 +13,7 @@ import numpy as np                                   # noqa: E402
 
 __all__ = ["plt", "SHAPES", "MUS", "CHAPTER", "APPENDIX", "NOTEBOOK", "NO2P_MU", "SMOKE_AR",
            "SMOKE_GENERATIONS", "CH6_AR", "CH6_MU", "IN_HOLE", "MU_COLOR", "DPI", "PNG_META",
-           "PDF_META", "new_figure", "mark_infeasible", "fit_feasible", "ar_axis", "legend",
+           "PDF_META", "chapter_shape", "new_figure", "mark_infeasible", "fit_feasible", "ar_axis", "legend",
            "peg_name", "mu_slug"]
 
 SHAPES = ("rect", "tri", "stake")
@@ -30,6 +30,21 @@ MU_COLOR = {0.3: "tab:blue", 0.5: "tab:orange", 0.7: "tab:green"}
 DPI = 150
 PNG_META = {"Software": None}
 PDF_META = {"Creator": None, "Producer": None, "CreationDate": None}
+
+
+def chapter_shape(notebook: str, shape: str) -> str:
+    """The ``shape`` parameter of a shape chapter, checked: each chapter's prose is about
+    its own peg, so another shape is a ValueError naming the value and the chapter to run.
+
+    >>> chapter_shape("04-triangular", "tri")
+    'tri'
+    """
+    own = {nb: s for s, nb in NOTEBOOK.items()}[notebook]
+    if shape != own:
+        other = (f"the {shape} peg is notebooks/{NOTEBOOK[shape]}.ipynb" if shape in NOTEBOOK
+                 else f"the shapes are {', '.join(SHAPES)}")
+        raise ValueError(f"shape={shape!r}: {notebook} is the {own} chapter ({other})")
+    return shape
 
 
 def mu_slug(mu: float) -> str:

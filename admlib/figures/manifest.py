@@ -6,6 +6,7 @@ data it reads; and saving and showing a figure under its manifest name.
 """
 from __future__ import annotations
 
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -104,9 +105,31 @@ def manifest_rows() -> list[Row]:
     for k, s in enumerate(SHAPES):
         rows.append(Row(f"D.{k + 2}", f"fig-D-{k + 2}-friction-{s}", "07-appendices",
                         f"data/runs/{s}/friction", "friction optimisation: admittance and μ_max"))
-    from ..simulate.plots import ROWS as INSERTION_ROWS     # chapter 8, notebooks/08-insertion
-    rows += [Row(*r) for r in INSERTION_ROWS]
+    rows += _insertion_rows()
     return rows
+
+
+def _insertion_rows() -> list[Row]:
+    """Chapter 8 (notebooks/08-insertion): figures of the Monte Carlo rollouts."""
+    nb, ro = "08-insertion", "data/rollouts"
+    out = [("success-mu03", "assembled share vs AR, each shape and admittance, μ 0.3"),
+           ("success-mu07", "assembled share vs AR, each shape and admittance, μ 0.7"),
+           ("times", "insertion-time distributions, velocity- vs friction-selected"),
+           ("times-from-contact", "time from the first contact, velocity- vs friction-selected"),
+           ("force", "peak contact force against the admittance type"),
+           ("paths-rect", "path strips, rect AR 6 μ 0.3 (states coloured)"),
+           ("paths-tri", "path strips, tri AR 6 μ 0.3 (states coloured)"),
+           ("paths-stake", "path strips, stake AR 6 μ 0.3 (states coloured)"),
+           ("animation-rect", "an insertion of the rect peg, animated (the PNG is its last frame)"),
+           ("animation-tri", "an insertion of the tri peg, animated (the PNG is its last frame)"),
+           ("animation-stake", "an insertion of the stake peg, animated (the PNG is its last "
+                               "frame)"),
+           ("failures", "failed paths of certified admittances: start, path, why"),
+           ("excursions", "how often and how far paths leave the certified bounds"),
+           ("excursion-path", "a path that leaves the bounds: θ(t) and x_T(t)")]
+    return [Row(f"8.{k + 1}", f"fig-8-{k + 1}-{slug}", nb,
+                f"{ro}, data/runs" if slug == "failures" else ro, cap)
+            for k, (slug, cap) in enumerate(out)]
 
 
 _OMITTED = [("1.1", "a photograph of a compliant wrist: no data to draw"),
@@ -184,11 +207,14 @@ class Show:
     ``show(fig, "2.1")`` (or ``show(fig, "vm")`` in a shape chapter) saves the figure under
     its manifest name (:func:`save`) and displays it with its number, caption and
     identifier, anchored at the stem (:func:`figure_html`); ``animation=`` a GIF written
-    beside it (``insertion_plots.save_gif``) displays the animation instead of the PNG.
-    It returns nothing, so a cell that ends with it prints no repr."""
+    to :attr:`staging` (``insertion_plots.save_gif``) displays the animation instead of the
+    PNG.  It returns nothing, so a cell that ends with it prints no repr.  The files reach
+    ``figures_dir`` only at :meth:`commit`, the notebook's last cell."""
 
     def __init__(self, figures_dir=FIGURES_DIR, shape: str | None = None):
+        import tempfile
         self.figures_dir, self.shape = Path(figures_dir or FIGURES_DIR), shape
+        self.staging = Path(tempfile.mkdtemp(prefix="admlib-figures-"))
 
     def row(self, key: str) -> Row:
         return figure(key, self.shape)
@@ -196,8 +222,20 @@ class Show:
     def __call__(self, fig, key: str, animation=None) -> None:
         from IPython.display import HTML, display
         row = self.row(key)
-        png = save(fig, row.stem, self.figures_dir)[0]
+        png = save(fig, row.stem, self.staging)[0]
         display(HTML(figure_html(row, png, animation)))
+
+    def commit(self) -> list[Path]:
+        """Move the staged files into ``figures_dir`` (the notebook's last cell), and
+        return their new paths.  Until then every file is written to a temporary folder
+        (:attr:`staging`), so a notebook that fails half-way leaves ``figures_dir`` as it
+        was: no partial set of figures."""
+        self.figures_dir.mkdir(parents=True, exist_ok=True)
+        out = []
+        for p in sorted(self.staging.iterdir()):
+            out.append(Path(shutil.move(p, self.figures_dir / p.name)))
+        self.staging.rmdir()
+        return out
 
 
 _STEMS: set[str] = set()

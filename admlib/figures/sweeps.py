@@ -11,10 +11,10 @@ from matplotlib.patches import Polygon as _Poly
 from ..reduction import vertex_velocities
 from .base import (MU_COLOR, MUS, ar_axis, fit_feasible, legend, mark_infeasible, new_figure,
                    peg_name, plt)
-from .concepts import draw_config
+from .drawing import draw_config
 from .runs import Runs, motion_at, tolerant
 
-__all__ = ["plot_admittance", "plot_component", "plot_a22_vm", "plot_a12_a23", "plot_ycc",
+__all__ = ["SERIES_STYLE", "LB_STYLE", "plot_admittance", "plot_component", "plot_a22_vm", "plot_a12_a23", "plot_ycc",
            "plot_vm", "plot_no2p", "cross_evaluation", "plot_cross", "plot_dominating",
            "plot_velocities", "vertex_discrepancy", "plot_velocity_detail",
            "plot_friction_admittance", "plot_cc_on_pegs"]
@@ -109,44 +109,74 @@ def plot_ycc(runs: Runs, mus=MUS):
     return fig
 
 
-@tolerant("figure")
-def plot_vm(runs: Runs, mus=MUS, *, lower_bound: bool = True, ax=None, title=None):
-    """The worst Vm against AR for each μ, with the lower bound LB (figs 3.11, A.4–A.6)."""
-    fig, ax = new_figure() if ax is None else (ax.figure, ax)
-    for mu in mus:
-        T = runs.table(mu)
-        ax.plot(T["ar"], T["vm"], ".-", color=MU_COLOR[mu], ms=3, lw=0.9, label=f"Vm, μ = {mu:g}")
+# Series that often coincide (the μ curves on the lower bound, the constrained and the
+# unconstrained optimum) are told apart by their markers: the first is drawn largest and
+# hollow, each next one smaller and on top, so every series shows where they overlap.
+# LB is a wide pale band under them all.
+SERIES_STYLE = (dict(marker="s", ms=7.0, mfc="none", mew=0.9, ls=":", lw=0.9, zorder=3),
+                dict(marker="^", ms=4.5, mfc="none", mew=0.9, ls="--", lw=0.9, zorder=4),
+                dict(marker="o", ms=2.2, ls="-", lw=1.0, zorder=5))
+LB_STYLE = dict(color="0.55", lw=5.0, alpha=0.4, solid_capstyle="butt", zorder=1)
+
+
+def _vm_axes():
+    """The worst-Vm figure: the curves (``ax``, the first axes) and above them a strip of
+    their gap to the lower bound (``gap``), on one AR axis."""
+    fig = plt.figure(figsize=(6.4, 5.6))
+    gs = fig.add_gridspec(2, 1, height_ratios=(1.3, 3.0), hspace=0.08)
+    ax = fig.add_subplot(gs[1])
+    gap = fig.add_subplot(gs[0], sharex=ax)
+    gap.tick_params(labelbottom=False)
+    gap.axhline(0, color="0.55", lw=0.8, zorder=1)
+    gap.set_ylabel("Vm − LB")
+    return fig, ax, gap
+
+
+def _vm_series(ax, gap, series, lower_bound: bool, lb_label: str):
+    """Draw ``series`` [(label, table, colour)] in the order of :data:`SERIES_STYLE`
+    (the last one smallest, on top), the lower bound of the first table as a band, and in
+    ``gap`` each optimal run's Vm − LB with the same marker."""
+    styles = SERIES_STYLE[-len(series):]
+    for (label, T, color), style in zip(series, styles):
+        ax.plot(T["ar"], T["vm"], color=color, label=label, **style)
         mark_infeasible(ax, T["ar"], T["vm"], T["status"])
+        ok = np.asarray(T["status"]) == "optimal"
+        d = np.where(ok, np.asarray(T["vm"], float) - np.asarray(T["lb"], float), np.nan)
+        gap.plot(T["ar"], d, color=color, label=label, **style)
     if lower_bound:
-        T = runs.table(mus[0])
-        ax.plot(T["ar"], T["lb"], "--", color="0.3", lw=0.9, label="lower bound LB (any μ)")
+        T = series[0][1]
+        ax.plot(T["ar"], T["lb"], label=lb_label, **LB_STYLE)
+    top = max((float(np.nanmax(ln.get_ydata())) for ln in gap.lines[1:]
+               if np.isfinite(ln.get_ydata()).any()), default=0.0)
+    gap.set_ylim(-0.05 * max(top, 0.01), 1.15 * max(top, 0.01))
     ar_axis(ax)
     ax.set_ylabel("worst Vm / nominal speed")
     ax.set_ylim(bottom=0)
-    fit_feasible(ax, [runs.table(mu) for mu in mus])
-    ax.set_title(title or f"{peg_name(runs.shape)}: velocity quality")
+    fit_feasible(ax, [T for _, T, _ in series])
     legend(ax)
+
+
+@tolerant("figure")
+def plot_vm(runs: Runs, mus=MUS, *, lower_bound: bool = True, title=None):
+    """The worst Vm against AR for each μ, with the lower bound LB, and above it each
+    μ's gap Vm − LB (figs 3.11, A.4–A.6)."""
+    fig, ax, gap = _vm_axes()
+    tables = {mu: runs.table(mu) for mu in mus}          # a missing μ is named in μ order
+    series = [(f"Vm, μ = {mu:g}", tables[mu], MU_COLOR[mu]) for mu in sorted(mus, reverse=True)]
+    _vm_series(ax, gap, series, lower_bound, "lower bound LB (any μ)")
+    gap.set_title(title or f"{peg_name(runs.shape)}: velocity quality")
     return fig
 
 
 @tolerant("figure")
 def plot_no2p(runs: Runs, mu: float):
-    """Vm with and without the two-point constraints (figs 3.14–3.15, 4.13–4.14, 5.13–5.14)."""
-    fig, ax = new_figure()
-    for tp, style, lab in ((True, ".-", "all constraints"),
-                           (False, "s-", "no two-point constraints")):
-        T = runs.table(mu, two_point=tp)
-        ax.plot(T["ar"], T["vm"], style, color=MU_COLOR[mu] if tp else "tab:red", ms=3, lw=0.9,
-                label=lab, mfc="none" if not tp else None)
-        mark_infeasible(ax, T["ar"], T["vm"], T["status"])
-    T = runs.table(mu)
-    ax.plot(T["ar"], T["lb"], "--", color="0.3", lw=0.9, label="lower bound LB")
-    ar_axis(ax)
-    ax.set_ylabel("worst Vm / nominal speed")
-    ax.set_ylim(bottom=0)
-    fit_feasible(ax, [runs.table(mu, two_point=tp) for tp in (True, False)])
-    ax.set_title(f"{peg_name(runs.shape)}: varying constraints, μ = {mu:g}")
-    legend(ax)
+    """Vm with and without the two-point constraints, with LB, and above it their gaps
+    Vm − LB (figs 3.14–3.15, 4.13–4.14, 5.13–5.14)."""
+    fig, ax, gap = _vm_axes()
+    series = [("no two-point constraints", runs.table(mu, two_point=False), "tab:red"),
+              ("all constraints", runs.table(mu), MU_COLOR[mu])]
+    _vm_series(ax, gap, series, True, "lower bound LB")
+    gap.set_title(f"{peg_name(runs.shape)}: varying constraints, μ = {mu:g}")
     return fig
 
 

@@ -7,6 +7,7 @@ from collections import Counter
 import numpy as np
 
 from .base import MUS, NO2P_MU, SHAPES
+from .findings import ycc_bands
 from .runs import Runs, load_runs, tolerant
 
 __all__ = ["THESIS", "THESIS_STATES", "comparison", "comparison_markdown", "states_markdown",
@@ -127,8 +128,17 @@ def comparison(runs: Runs) -> dict:
         out["fric mu_max"] = _fmt_range(F["mu_max"])
     else:
         out["vel<fric"] = out["fric mu_max"] = "—"
-    out["ycc trend"] = ("down" if len(T["ar"]) > 2 and np.polyfit(T["ar"], T["ycc"], 1)[0] < 0
-                        else "not down")
+    bands = ycc_bands(T)
+    if len(bands) >= 2:
+        lo = min(bands, key=lambda b: b[2])
+        out["ycc path"] = (f"median per AR band of 2: lowest {lo[2]:.2f} (AR {lo[0]:g}–{lo[1]:g}), "
+                           f"last {bands[-1][2]:.2f} (AR {bands[-1][0]:g}–{bands[-1][1]:g})")
+    else:
+        out["ycc path"] = "—"
+    out["lb all mu"] = all(c == out["lb plateau 0.3"] for c in (out[f"plateau {mu}"] for mu in MUS))
+    L3 = [(runs.table(mu), _long(runs.table(mu))) for mu in MUS]
+    out["long on bound"] = (f"{sum(int(np.sum(T_['gap'][L_] < 1e-6)) for T_, L_ in L3)}/"
+                            f"{sum(int(L_.sum()) for _, L_ in L3)}")
     near_tip = np.abs(T["ycc"] + T["ar"]) < 0.1 * T["ar"]
     out["at peg bottom"] = f"{int(np.sum(near_tip))}/{len(T['ar'])} AR"
     return out
@@ -142,9 +152,18 @@ def comparison_markdown(runs: Runs) -> str:
     th = THESIS[s]
     c = comparison(runs)
     long = "AR ≥ 10" if not runs.smoke else "the longest smoke pegs"
-    rows = [(f"worst Vm plateau, μ {mu} ({long})", th["plateau"][mu], c[f"plateau {mu}"])
-            for mu in MUS]
-    rows += [("lower bound LB, long pegs", "— (not computed)", c["lb plateau 0.3"]),
+    if c["lb all mu"]:
+        # one row, not four equal ones: every long-peg run is on LB, which has no μ
+        rows = [(f"worst Vm of the long pegs ({long}), μ {', '.join(f'{mu:g}' for mu in MUS)}: "
+                 "median (range)",
+                 "; ".join(f"{th['plateau'][mu]} (μ {mu:g})" for mu in MUS),
+                 f"{c['plateau 0.3']} at every μ: the lower bound LB, which does not depend on "
+                 f"μ (Vm − LB < 1e-6 at {c['long on bound']} long-peg runs)")]
+    else:
+        rows = [(f"worst Vm plateau, μ {mu} ({long})", th["plateau"][mu], c[f"plateau {mu}"])
+                for mu in MUS]
+        rows += [("lower bound LB, long pegs", "— (not computed)", c["lb plateau 0.3"])]
+    rows += [
              ("dominating states (AR ≥ 2, all μ)", th["dominating"], c["dominating"]),
              ("discontinuity", th["discontinuity"],
               f"two-point states from {c['two-point from']}; μ 0.3: {c['jump']}; two-point "
@@ -152,7 +171,7 @@ def comparison_markdown(runs: Runs) -> str:
              ("a33, long pegs (μ 0.3)", th["a33"], c["a33"]),
              ("a13, long pegs (μ 0.3)", th["a13"], c["a13"]),
              ("a12, a23, long pegs (μ 0.3)", th["a12_a23"], f"a12 {c['a12']}; a23 {c['a23']}"),
-             ("ycc (μ 0.3)", th["ycc"], f"{c['ycc']} for long pegs; linear trend {c['ycc trend']}; "
+             ("ycc (μ 0.3)", th["ycc"], f"{c['ycc']} for long pegs; {c['ycc path']}; "
                                         f"within 10% of the tip at {c['at peg bottom']}"),
              ("velocity A beats friction A at μ 0.3", "at every AR", c["vel<fric"]),
              ("friction optimisation μ_max", "up to ≈ 0.8 (Wiemer)", c["fric mu_max"]),
