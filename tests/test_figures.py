@@ -572,3 +572,45 @@ def test_drawing_helpers_draw_the_parts_where_they_are():
     assert len(ax.patches) == 1 + an.constraint.ids.count("E3-V3")
     assert ax.get_aspect() == 1.0
     plt.close("all")
+
+
+# ---------------------------------------------------------------------------
+# The chapters' findings, computed (issue 18 item 15)
+# ---------------------------------------------------------------------------
+def _rising_runs(vm_of_ar, two_point_from=4.0):
+    """Synthetic velocity runs, AR 2–6, every μ on the bound LB = Vm(AR), a two-point
+    state dominating from ``two_point_from``; a33 jumps (×10, ÷10) on the long pegs."""
+    ars = (2.0, 3.0, 4.0, 5.0, 6.0)
+    pairs = []
+    for spec, rec in _fake_pairs(ars=ars):
+        r = rec["result"]
+        if (spec.objective, spec.two_point) != ("velocity", True):
+            pairs.append((spec, rec))
+            continue
+        r["status"] = "optimal"
+        r["vm_worst"] = r["vm_lower_bound"] = vm_of_ar(spec.ar)
+        r["admittance"][2][2] = 0.2 * (10.0 if spec.ar in (5.0,) else 1.0)
+        r["dominating"]["state"] = "V4-E2 E6-V4" if spec.ar >= two_point_from else "E3-V3"
+        pairs.append((spec, rec))
+    return F.Runs("rect", pairs)
+
+
+def test_vm_findings_state_the_rise_with_the_datas_numbers():
+    runs = _rising_runs(lambda a: {2.0: 0.5, 3.0: 0.45, 4.0: 0.44, 5.0: 0.5, 6.0: 0.6}[a])
+    md = F.vm_markdown(runs)
+    assert "- μ 0.3: lowest 0.440 at AR 4, then up to 0.600 at AR 6; over these 3 aspect ratios" in md
+    assert "a two-point state dominates at 3 (V4-E2 E6-V4) and Vm equals LB at 3." in md
+    flat = F.vm_markdown(_rising_runs(lambda a: 0.5 - 0.01 * a))
+    assert "lowest" not in flat and "does not rise again" in flat
+
+
+def test_component_findings_count_the_jumps_where_vm_rises():
+    runs = _rising_runs(lambda a: {2.0: 0.5, 3.0: 0.45, 4.0: 0.44, 5.0: 0.5, 6.0: 0.6}[a])
+    # rise from AR 4 (below AR 10, so the long-peg window AR ≥ 10 is used: too few runs)
+    assert "fewer than two runs" in F.components_markdown(runs)
+
+
+def test_comparison_merges_equal_plateaus_and_says_why():
+    runs = _rising_runs(lambda a: 0.5 + 0.01 * a)
+    md = F.comparison_markdown(runs)
+    assert md.count("worst Vm") == 1 and "at every μ: the lower bound LB, which does not depend on μ" in md

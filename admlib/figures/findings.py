@@ -60,7 +60,7 @@ def vm_markdown(runs: Runs) -> str:
         T = runs.table(mu)
         k = rise(T)
         if k is None:
-            out.append(f"- μ {mu:g}: after its peak the worst Vm does not rise again (it ends at "
+            out.append(f"- μ {mu:g}: the worst Vm does not rise again by more than 5 % (it ends at "
                        f"{T['vm'][-1]:.3f}, AR {T['ar'][-1]:g}).")
             continue
         sel = np.arange(len(T["ar"])) >= k
@@ -72,10 +72,10 @@ def vm_markdown(runs: Runs) -> str:
                    f"two-point state dominates at {two}"
                    + (f" ({', '.join(states)})" if states else "")
                    + f" and Vm equals LB at {_on_bound(T, sel)}.")
-    return ("**The worst Vm rises again for the longest pegs** where it has a minimum after its "
-            "peak. Where it rises on the lower bound (Vm = LB to 1e-6), no admittance could do "
-            "better: the rise belongs to the geometry of the long peg's contacts, not to the "
-            "search.\n\n" + "\n".join(out) + "\n")
+    return ("**Where the worst Vm rises again after its minimum** (over the pegs longer than "
+            "2 W; below, for each μ). Where it rises on the lower bound (Vm = LB to 1e-6), no "
+            "admittance could do better: the rise belongs to the geometry of the peg's contacts, "
+            "not to the search.\n\n" + "\n".join(out) + "\n")
 
 
 def _jumps(x, factor=2.0) -> tuple[int, int]:
