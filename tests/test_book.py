@@ -174,7 +174,8 @@ def test_chapter_1_maths_is_typeset_offline(site, tmp_path):
          f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom", page.as_uri()],
         capture_output=True, text=True, timeout=180, check=True).stdout
     s = BeautifulSoup(dom, features="html.parser")
-    assert len(s.select("span.MathJax")) >= 10, "MathJax typeset nothing"
+    tex = s.select('script[type^="math/tex"]')            # MathJax keeps each source here
+    assert len(tex) >= 5 and len(s.select("span.MathJax")) == len(tex), "maths not typeset"
     assert not s.select(".MathJax_Error, .merror")
     for el in s.find_all(["script", "style", "noscript"]):
         el.decompose()
