@@ -28,8 +28,8 @@ import numpy as np
 from ..paths import SMOKE_CACHE
 from ..simulate.admittances import DATA_DIR, KINDS, rcc_admittance
 from ..simulate.core import OUTCOMES, simulate
-from ..simulate.montecarlo import (_starts_digest, columns, load_rollouts, mc_specs, run_rollouts,
-                                   spec_starts, summary_row)
+from ..simulate.montecarlo import load_rollouts, mc_specs, run_rollouts, spec_starts
+from ..simulate.rollfile import columns, starts_digest, summary_row
 
 __all__ = ["SMOKE_AR", "SMOKE_STARTS", "PATH_AR", "PATH_MU", "NAMES", "MonteCarlo", "load",
            "speed_table", "failures", "excursions", "strip_starts", "rcc_sensitivity"]
@@ -124,7 +124,7 @@ class MonteCarlo:
         if key not in self._starts:
             k, spec = next((k, s) for k, s in self.specs.items() if k[:3] == key)
             q = spec_starts(spec)
-            if _starts_digest(q) != self.docs[k]["starts"]["digest"]:
+            if starts_digest(q) != self.docs[k]["starts"]["digest"]:
                 raise ValueError(f"the starts of {spec.label()} do not reproduce the cached "
                                  f"ones (digest); recompute with `make rollouts`")
             self._starts[key] = q
