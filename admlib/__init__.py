@@ -4,7 +4,10 @@ A Python reimplementation of Rodriguez Anton (2013), *Admittance Selection for
 Force-Guided Assembly with Optimal Motion*.  The mathematics is fixed by docs/theory.md
 (its section numbers are given below); modules follow the thesis's concepts:
 
-- :mod:`admlib.geometry` — tasks, pegs, holes, bounds, penetration (§2–§3)
+- :mod:`admlib.geometry` — tasks, pegs, holes, penetration (§2–§3), with
+  :mod:`admlib.polygons` (polygon measures and checks), :mod:`admlib.bounds` (the
+  misalignment bounds) and :mod:`admlib.taskfile` (a task file's parameters against its
+  polygons)
 - :mod:`admlib.screws` — twists, wrenches, the admittance and compliance centre (§1, §9)
 - :mod:`admlib.configs` — contact-state IDs and configuration sets (§4)
 - :mod:`admlib.contact` — contact-state enumeration and extremals (§4, §8)
@@ -13,6 +16,12 @@ Force-Guided Assembly with Optimal Motion*.  The mathematics is fixed by docs/th
 - :mod:`admlib.metric` — the ideal motion and the velocity metric Vm (§7)
 - :mod:`admlib.select` — the optimisers and the lower bound (§10)
 - :mod:`admlib.records`, :mod:`admlib.run` — the run record and one optimisation
+- :mod:`admlib.design` — what to build: A in physical units, the compliance centre,
+  three line dampers realising A, a rollout check (§1, §9)
+- :mod:`admlib.sweep`, :mod:`admlib.refine`, :mod:`admlib.executors` — sweeps, the run
+  cache, the continuation checks and the executors (§11)
+- :mod:`admlib.errors` — the project's own input errors (one line at the command line)
+- :mod:`admlib.cli` — ``python -m admlib`` (README "Commands")
 """
 import os as _os
 

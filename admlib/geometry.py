@@ -15,274 +15,27 @@ Thesis: §1.5 (shapes), §3.1, §4.1, §5.1 (assembly descriptions), figs 3.2, 4
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Iterable
 
 import numpy as np
 
+from .bounds import DEFAULT_BOUNDS, Bounds, finite
+from .errors import TaskError
 from .penetration import overlap_area, penetration_depth, point_in_polygon
+from .polygons import (check_fixed, check_peg, polar_moment, polygon_area, polygon_centroid,
+                       rot2, triangulate)
 
 __all__ = [
     "TaskError", "Bounds", "Task", "rect_task", "tri_task", "stake_task", "make_task",
     "custom_task", "rot2", "peg_world", "tip_world", "polygon_area", "polygon_centroid",
     "polar_moment", "triangulate", "penetration_depth", "overlap_area", "mouth", "SHAPES",
-    "DEFAULT_BOUNDS", "bound_violation"]
+    "DEFAULT_BOUNDS", "bound_violation", "max_aspect_ratio", "axis_tip", "BUILDERS"]
 
 SHAPES = ("rect", "tri", "stake")
-THETA_BOUND = math.pi / 36          # 5 degrees (thesis §3.1)
-X_TIP_BOUND = 1.87                  # tip lateral misalignment (thesis §3.1)
-Y_TIP_BOUND = 24.5                  # tip height above its assembled height
 CHAMFER_HALF_WIDTH = 2.5            # docs/theory.md §2 convention
 STAKE_TIP = 3.0                     # l/W = 3 (thesis §5.1)
 MARGIN_MIN = 0.01                   # docs/theory.md §6 default m_min
-
-
-class TaskError(ValueError):
-    """A task, peg, fixed part or bound that breaks a rule of docs/theory.md §2–§3."""
-
-
-def _finite(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TaskError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise TaskError(f"{name} must be finite, got {value!r}")
-    return v
-
-
-def _interval(name: str, value, symmetric: bool) -> tuple[float, float]:
-    """An interval from a pair (lo, hi), or a scalar: ±v when symmetric, else [0, v]."""
-    if np.ndim(value) == 0:
-        v = _finite(name, value)
-        lo, hi = (-v, v) if symmetric else (0.0, v)
-    else:
-        vals = list(value)
-        if len(vals) != 2:
-            raise TaskError(f"{name} must be a scalar or a (lo, hi) pair, got {value!r}")
-        lo, hi = _finite(f"{name}[0]", vals[0]), _finite(f"{name}[1]", vals[1])
-    if lo > hi:
-        raise TaskError(f"{name} bounds are inverted: lo={lo!r} > hi={hi!r}")
-    if lo == hi:
-        raise TaskError(f"{name} bounds are empty: lo = hi = {lo!r}")
-    return (lo, hi)
-
-
-@dataclass(frozen=True)
-class Bounds:
-    """Robot misalignment bounds on the peg's tip point T (docs/theory.md §3).
-
-    ``x_tip``: world x of T; ``y_tip``: height of T above its assembled height;
-    ``theta``: peg rotation (rad).  Each is a (lo, hi) pair.  A scalar means ±v for
-    x and θ and [0, v] for y.
-
-    >>> Bounds().theta == (-math.pi / 36, math.pi / 36)
-    True
-    >>> Bounds(theta=(0.1, -0.1))
-    Traceback (most recent call last):
-    ...
-    admlib.geometry.TaskError: theta bounds are inverted: lo=0.1 > hi=-0.1
-    """
-
-    x_tip: tuple[float, float] = (-X_TIP_BOUND, X_TIP_BOUND)
-    y_tip: tuple[float, float] = (0.0, Y_TIP_BOUND)
-    theta: tuple[float, float] = (-THETA_BOUND, THETA_BOUND)
-
-    def __post_init__(self):
-        object.__setattr__(self, "x_tip", _interval("x_tip", self.x_tip, True))
-        object.__setattr__(self, "y_tip", _interval("y_tip", self.y_tip, False))
-        object.__setattr__(self, "theta", _interval("theta", self.theta, True))
-        if max(abs(t) for t in self.theta) >= math.pi / 2:
-            raise TaskError(f"theta bounds must lie within ±π/2, got {self.theta!r}")
-
-    def to_json(self) -> dict:
-        """Scalars where the interval has the default form (±v, or [0, v] for y)."""
-        def enc(iv, symmetric):
-            lo, hi = iv
-            if (symmetric and lo == -hi) or (not symmetric and lo == 0.0):
-                return hi
-            return [lo, hi]
-        return {"x_tip": enc(self.x_tip, True), "y_tip": enc(self.y_tip, False),
-                "theta": enc(self.theta, True)}
-
-    @classmethod
-    def from_json(cls, d: dict) -> "Bounds":
-        return cls(x_tip=d["x_tip"], y_tip=d["y_tip"], theta=d["theta"])
-
-
-DEFAULT_BOUNDS = Bounds()
-
-
-# ----------------------------------------------------------------------------
-# Polygons
-# ----------------------------------------------------------------------------
-def rot2(theta):
-    """Planar rotation matrices, shape ``theta.shape + (2, 2)``.
-
-    >>> rot2(math.pi / 2).round(12).tolist()
-    [[0.0, -1.0], [1.0, 0.0]]
-    """
-    c, s = np.cos(theta), np.sin(theta)
-    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
-
-
-def polygon_area(poly) -> float:
-    """Signed area (positive for counter-clockwise).
-
-    >>> polygon_area([[0, 0], [1, 0], [1, 1], [0, 1]])
-    1.0
-    """
-    p = np.asarray(poly, float)
-    x, y = p[:, 0], p[:, 1]
-    return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
-def polygon_centroid(poly) -> np.ndarray:
-    """Area centroid of a simple polygon.
-
-    >>> polygon_centroid([[0.5, 0], [-0.5, 0], [-0.5, -6], [0.5, -6]]).tolist()
-    [0.0, -3.0]
-    """
-    p = np.asarray(poly, float)
-    x, y = p[:, 0], p[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cr = x * yn - xn * y
-    a = 0.5 * cr.sum()
-    return np.array([((x + xn) * cr).sum(), ((y + yn) * cr).sum()]) / (6.0 * a)
-
-
-def polar_moment(poly) -> float:
-    """ρ²: polar second moment of area about the centroid, divided by the area.
-
-    >>> round(polar_moment([[0.5, 0], [-0.5, 0], [-0.5, -1], [0.5, -1]]), 12)  # (1+1)/12
-    0.166666666667
-    """
-    p = np.asarray(poly, float) - polygon_centroid(poly)
-    x, y = p[:, 0], p[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cr = x * yn - xn * y
-    ixx = (cr * (y * y + y * yn + yn * yn)).sum() / 12.0
-    iyy = (cr * (x * x + x * xn + xn * xn)).sum() / 12.0
-    return float((ixx + iyy) / (0.5 * cr.sum()))
-
-
-def _segments_cross(p1, p2, p3, p4) -> bool:
-    """Whether closed segments p1p2 and p3p4 intersect."""
-    def orient(a, b, c):
-        v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-        return 0 if abs(v) < 1e-14 else (1 if v > 0 else -1)
-
-    def on_seg(a, b, c):
-        return (min(a[0], b[0]) - 1e-14 <= c[0] <= max(a[0], b[0]) + 1e-14
-                and min(a[1], b[1]) - 1e-14 <= c[1] <= max(a[1], b[1]) + 1e-14)
-
-    o1, o2 = orient(p1, p2, p3), orient(p1, p2, p4)
-    o3, o4 = orient(p3, p4, p1), orient(p3, p4, p2)
-    if o1 != o2 and o3 != o4 and 0 not in (o1, o2, o3, o4):
-        return True
-    return ((o1 == 0 and on_seg(p1, p2, p3)) or (o2 == 0 and on_seg(p1, p2, p4))
-            or (o3 == 0 and on_seg(p3, p4, p1)) or (o4 == 0 and on_seg(p3, p4, p2)))
-
-
-def _check_polygon(name: str, poly) -> np.ndarray:
-    try:
-        p = np.array(poly, dtype=float)
-    except (TypeError, ValueError):
-        raise TaskError(f"{name} must be a list of (x, y) points, got {poly!r}") from None
-    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
-        raise TaskError(f"{name} must be at least 3 (x, y) points, got shape {p.shape}")
-    if not np.all(np.isfinite(p)):
-        bad = p[~np.all(np.isfinite(p), axis=1)][0].tolist()
-        raise TaskError(f"{name} has a non-finite vertex {bad!r}")
-    n = len(p)
-    for k in range(n):
-        if np.allclose(p[k], p[(k + 1) % n], atol=1e-12, rtol=0):
-            raise TaskError(f"{name} repeats vertex {k + 1} {p[k].tolist()!r}")
-    for i in range(n):
-        for j in range(i + 1, n):
-            if j == i + 1 or (i == 0 and j == n - 1):
-                continue
-            if _segments_cross(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n]):
-                raise TaskError(
-                    f"{name} is self-intersecting: edge E{i + 1} crosses edge E{j + 1}")
-    return p
-
-
-def check_peg(peg) -> np.ndarray:
-    """Validate a peg: simple, counter-clockwise and strictly convex.
-
-    >>> check_peg([[0, 0], [1, 1], [1, 0], [0, 1]])
-    Traceback (most recent call last):
-    ...
-    admlib.geometry.TaskError: peg is self-intersecting: edge E1 crosses edge E3
-    """
-    p = _check_polygon("peg", peg)
-    if polygon_area(p) <= 0:
-        raise TaskError(f"peg must be counter-clockwise (signed area {polygon_area(p):.6g} ≤ 0)")
-    d = np.roll(p, -1, 0) - p
-    cross = d[:, 0] * np.roll(d[:, 1], -1) - d[:, 1] * np.roll(d[:, 0], -1)
-    if np.any(cross <= 1e-12):
-        k = int(np.argmax(cross <= 1e-12))
-        raise TaskError(f"peg is not strictly convex at vertex V{(k + 1) % len(p) + 1} "
-                        f"{p[(k + 1) % len(p)].tolist()!r}")
-    return p
-
-
-def check_fixed(fixed) -> np.ndarray:
-    """Validate a fixed part: simple and clockwise (the solid lies right of each edge)."""
-    p = _check_polygon("fixed part", fixed)
-    if polygon_area(p) >= 0:
-        raise TaskError(f"fixed part must be clockwise (signed area {polygon_area(p):.6g} ≥ 0)")
-    return p
-
-
-def triangulate(poly) -> np.ndarray:
-    """Ear-clipping triangulation of a simple polygon, shape (n-2, 3, 2), CCW triangles.
-
-    >>> triangulate([[0, 0], [2, 0], [2, 2], [1, 1], [0, 2]]).shape
-    (3, 3, 2)
-    """
-    p = np.asarray(poly, float)
-    if polygon_area(p) < 0:
-        p = p[::-1]
-    idx = list(range(len(p)))
-    tris = []
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    guard = 0
-    while len(idx) > 3:
-        guard += 1
-        if guard > 10 * len(p) ** 2:
-            raise TaskError("could not triangulate the polygon (is it simple?)")
-        n = len(idx)
-        for k in range(n):
-            i0, i1, i2 = idx[(k - 1) % n], idx[k], idx[(k + 1) % n]
-            a, b, c = p[i0], p[i1], p[i2]
-            cr = cross(a, b, c)
-            if cr <= 1e-14:
-                if abs(cr) <= 1e-14:   # collinear: drop the middle vertex
-                    idx.pop(k)
-                    break
-                continue
-            inside = False
-            for j in idx:
-                if j in (i0, i1, i2):
-                    continue
-                q = p[j]
-                if cross(a, b, q) >= -1e-14 and cross(b, c, q) >= -1e-14 and cross(c, a, q) >= -1e-14:
-                    inside = True
-                    break
-            if not inside:
-                tris.append([a, b, c])
-                idx.pop(k)
-                break
-    a, b, c = (p[i] for i in idx)
-    if cross(a, b, c) > 1e-14:
-        tris.append([a, b, c])
-    return np.array(tris)
 
 
 # ----------------------------------------------------------------------------
@@ -319,7 +72,7 @@ class Task:
         fixed.setflags(write=False)
         object.__setattr__(self, "peg", peg)
         object.__setattr__(self, "fixed", fixed)
-        mu = _finite("mu", self.mu)
+        mu = finite("mu", self.mu)
         if mu < 0:
             raise TaskError(f"mu must be ≥ 0, got {self.mu!r}")
         object.__setattr__(self, "mu", mu)
@@ -327,7 +80,7 @@ class Task:
             raise TaskError(f"bounds must be a Bounds, got {self.bounds!r}")
         for name in ("aspect_ratio", "y_assembled", "margin_min", "clearance",
                      "chamfer_half_width", "stake_tip"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+            object.__setattr__(self, name, finite(name, getattr(self, name)))
         if self.aspect_ratio <= 0:
             raise TaskError(f"aspect_ratio must be > 0, got {self.aspect_ratio!r}")
         if not isinstance(self.invariant_bounds, (bool, np.bool_)):
@@ -335,14 +88,14 @@ class Task:
         object.__setattr__(self, "invariant_bounds", bool(self.invariant_bounds))
         if self.margin_min < 0:
             raise TaskError(f"margin_min must be ≥ 0, got {self.margin_min!r}")
-        t0 = tuple(_finite("nominal_twist", v) for v in self.nominal_twist)
+        t0 = tuple(finite("nominal_twist", v) for v in self.nominal_twist)
         if len(t0) != 3 or t0 == (0.0, 0.0, 0.0):
             raise TaskError(f"nominal_twist must be a non-zero 3-vector, got {self.nominal_twist!r}")
         object.__setattr__(self, "nominal_twist", t0)
         if self.tip is None:
-            object.__setattr__(self, "tip", _axis_tip(peg))
+            object.__setattr__(self, "tip", axis_tip(peg))
         else:
-            object.__setattr__(self, "tip", tuple(_finite("tip", v) for v in self.tip))
+            object.__setattr__(self, "tip", tuple(finite("tip", v) for v in self.tip))
         _check_fit(self)
 
     # -- derived quantities ------------------------------------------------
@@ -399,27 +152,25 @@ class Task:
 
     @classmethod
     def from_json(cls, d: dict) -> "Task":
-        return cls(shape=d["shape"], aspect_ratio=d["aspect_ratio"], peg=d["peg"],
+        """The task of a task file or record; its parameters and its polygons must agree
+        (:func:`admlib.taskfile.check_parameters`)."""
+        from .taskfile import check_parameters
+        return check_parameters(cls(shape=d["shape"], aspect_ratio=d["aspect_ratio"], peg=d["peg"],
                    fixed=d["fixed"], mu=d["mu"], bounds=Bounds.from_json(d["bounds"]),
                    y_assembled=d["y_assembled"], margin_min=d["margin_min"],
                    clearance=d.get("clearance", 0.0),
                    chamfer_half_width=d.get("chamfer_half_width", CHAMFER_HALF_WIDTH),
                    stake_tip=d.get("stake_tip", STAKE_TIP),
                    nominal_twist=tuple(d["nominal_twist"]), tip=d.get("tip"),
-                   invariant_bounds=d.get("invariant_bounds", False))
+                   invariant_bounds=d.get("invariant_bounds", False)))
 
     def __repr__(self):
         return (f"Task(shape={self.shape!r}, aspect_ratio={self.aspect_ratio:g}, mu={self.mu:g}, "
                 f"peg={len(self.peg)} vertices, fixed={len(self.fixed)} vertices)")
 
 
-def mouth(fixed, x0: float = 0.0) -> tuple[float, float]:
-    """The x-interval of the hole's mouth above ``x0``: the opening of the fixed part
-    just below the lower of its two rims (the highest points left and right of x0).
-
-    >>> mouth(rect_task(6).fixed)
-    (-2.5, 2.5)
-    """
+def _mouth(fixed, x0: float = 0.0) -> tuple[float, float, float]:
+    """(lo, hi, rim): the hole's mouth above ``x0`` and the lower rim's height."""
     f = np.asarray(fixed, float)
     left, right = f[f[:, 0] < x0], f[f[:, 0] > x0]
     if not len(left) or not len(right):
@@ -432,7 +183,47 @@ def mouth(fixed, x0: float = 0.0) -> tuple[float, float]:
     if np.sum(xs > x0) % 2:
         raise TaskError(f"fixed part has no opening above x = {x0:g} at its rim height {y0:.6g}")
     lo, hi = xs[xs < x0], xs[xs > x0]
-    return (round(float(lo.max()), 9), round(float(hi.min()), 9))
+    return round(float(lo.max()), 9), round(float(hi.min()), 9), float(y0 + 1e-12 * span)
+
+
+def mouth(fixed, x0: float = 0.0) -> tuple[float, float]:
+    """The x-interval of the hole's mouth above ``x0``: the opening of the fixed part
+    just below the lower of its two rims (the highest points left and right of x0).
+
+    >>> mouth(rect_task(6).fixed)
+    (-2.5, 2.5)
+    """
+    return _mouth(fixed, x0)[:2]
+
+
+def _lid(task: "Task"):
+    """A point of fixed material in the way of the peg's vertical approach, or None.
+
+    The peg must be able to come straight down from above its hole to the assembled pose
+    q = (0, 0, 0) (docs/theory.md §2): the region the peg sweeps rising from q = 0 to
+    above the fixed part — the convex hull of the two poses — holds no material.  A lid
+    over the mouth, below or above the rims, is found here."""
+    from shapely.geometry import MultiPoint, Polygon
+    rise = float(np.ptp(task.fixed[:, 1]) + np.ptp(task.peg[:, 1])) + 1.0
+    hull = MultiPoint([*task.peg.tolist(), *(task.peg + [0.0, rise]).tolist()]).convex_hull
+    cut = hull.intersection(Polygon(task.fixed))
+    if cut.area <= 1e-9 * hull.area:
+        return None
+    p = cut.representative_point()
+    return float(p.x), float(p.y)
+
+
+def max_aspect_ratio(task: "Task") -> float:
+    """The longest peg the task's bounds can start above its hole: the highest start
+    (the tip ``bounds.y_tip[1]`` above its assembled height) must put the tip above the
+    hole's rim, else every start begins with the tip already in the hole and the
+    approach onto the chamfer (docs/theory.md §2–§3) is not part of the task.  For the
+    thesis's bounds (y_tip ≤ 24.5 W) and chamfer (rim height 1.95 W) that is L ≤ 22.55.
+
+    >>> round(max_aspect_ratio(rect_task(6)), 9)
+    22.55
+    """
+    return task.bounds.y_tip[1] - _mouth(task.fixed, task.tip[0])[2]
 
 
 def _check_fit(task: "Task") -> None:
@@ -444,14 +235,24 @@ def _check_fit(task: "Task") -> None:
                  "fixed part" if len(inside) else "the peg overlaps the fixed part")
         raise TaskError(f"peg does not fit the hole at the assembled pose q = (0, 0, 0): {where}"
                         " (is the peg wider than its hole?)")
-    lo, hi = mouth(task.fixed, task.tip[0])
+    lo, hi, rim = _mouth(task.fixed, task.tip[0])
+    lid = _lid(task)
+    if lid is not None:
+        raise TaskError(f"fixed part closes the hole's mouth: material at ({lid[0]:.6g}, "
+                        f"{lid[1]:.6g}) lies in the way of the peg coming straight down to "
+                        "the assembled pose q = (0, 0, 0)")
+    if task.tip[1] + task.bounds.y_tip[1] <= rim:
+        raise TaskError(f"aspect_ratio {task.aspect_ratio:g} is too long for the bounds: the "
+                        f"highest start (the tip {task.bounds.y_tip[1]:g} W above its assembled"
+                        f" height) leaves the tip below the hole's rim at y = {rim:.6g}; with "
+                        f"these bounds the peg length must be < {max_aspect_ratio(task):.6g} W")
     x0, x1 = task.bounds.x_tip
     if x0 < lo or x1 > hi:
         raise TaskError(f"bounds.x_tip [{x0:g}, {x1:g}] reach outside the chamfer: the hole's "
                         f"mouth spans x in [{lo:g}, {hi:g}]")
 
 
-def _axis_tip(peg: np.ndarray) -> tuple:
+def axis_tip(peg: np.ndarray) -> tuple:
     """The lowest point of the peg on its axis x = 0."""
     ys = []
     n = len(peg)
@@ -477,13 +278,13 @@ def _fixed_part(hole: Iterable, a: float, b: float, depth: float) -> np.ndarray:
 
 
 def _common(ar, clearance, chamfer_half_width):
-    if _finite("aspect_ratio", ar) <= 0:
+    if finite("aspect_ratio", ar) <= 0:
         raise TaskError(f"aspect_ratio must be > 0, got {ar!r}")
     ar = float(ar)
-    c = _finite("clearance", clearance)
+    c = finite("clearance", clearance)
     if c < 0:
         raise TaskError(f"clearance must be ≥ 0, got {clearance!r}")
-    b = _finite("chamfer_half_width", chamfer_half_width)
+    b = finite("chamfer_half_width", chamfer_half_width)
     return ar, c, (1.0 + c) / 2.0, b
 
 
@@ -534,7 +335,7 @@ def stake_task(ar: float, mu: float = 0.3, *, clearance: float = 0.1,
     (11, 9)
     """
     L, c, a, b = _common(ar, clearance, chamfer_half_width)
-    tip = _finite("stake_tip", stake_tip)
+    tip = finite("stake_tip", stake_tip)
     if tip <= 0:
         raise TaskError(f"stake_tip must be > 0, got {stake_tip!r}")
     l = min(tip, L)
@@ -549,7 +350,7 @@ def stake_task(ar: float, mu: float = 0.3, *, clearance: float = 0.1,
                 margin_min=margin_min, clearance=c, chamfer_half_width=b, stake_tip=tip)
 
 
-_BUILDERS = {"rect": rect_task, "tri": tri_task, "stake": stake_task}
+BUILDERS = {"rect": rect_task, "tri": tri_task, "stake": stake_task}
 
 
 def make_task(shape: str, ar: float, mu: float = 0.3, **kw) -> Task:
@@ -562,9 +363,9 @@ def make_task(shape: str, ar: float, mu: float = 0.3, **kw) -> Task:
     ...
     admlib.geometry.TaskError: shape must be one of rect, tri, stake, got 'hexagon'
     """
-    if shape not in _BUILDERS:
+    if shape not in BUILDERS:
         raise TaskError(f"shape must be one of {', '.join(SHAPES)}, got {shape!r}")
-    return _BUILDERS[shape](ar, mu, **kw)
+    return BUILDERS[shape](ar, mu, **kw)
 
 
 def custom_task(peg, fixed, mu: float = 0.3, *, bounds: Bounds = DEFAULT_BOUNDS,
@@ -584,7 +385,7 @@ def custom_task(peg, fixed, mu: float = 0.3, *, bounds: Bounds = DEFAULT_BOUNDS,
     admlib.geometry.TaskError: peg is not strictly convex at vertex V3 [0.2, 0.2]
     """
     peg = check_peg(peg)
-    tipv = tip if tip is not None else _axis_tip(peg)
+    tipv = tip if tip is not None else axis_tip(peg)
     return Task(name, -float(tipv[1]), peg, fixed, mu=mu, bounds=bounds,
                 y_assembled=y_assembled, margin_min=margin_min, clearance=0.0, tip=tipv)
 

@@ -29,14 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .configs import ConfigSet
+from .configs import USES, ConfigSet
+from .errors import AdmlibError
 from .geometry import Task, TaskError
 from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
 from .reduction import constraint_margins
 
 __all__ = ["SCHEMA", "RecordError", "check_record", "check_task", "validator", "read_record",
-           "read_task", "write_record", "recompute", "task_key", "dumps", "write_text_atomic"]
+           "read_task", "write_record", "recompute", "evaluate_on_task", "same_geometry", "task_key", "dumps", "write_text_atomic"]
 
 SCHEMA = "admlib.run/1"
 SCHEMA_FILES = ("run-record", "task")       # admlib/schema/<name>.schema.json
@@ -45,7 +46,7 @@ SCHEMA_FILES = ("run-record", "task")       # admlib/schema/<name>.schema.json
 EXTREMAL_DIGITS = 11     # per-configuration numbers: q to ~1e-11 W, ample to recompute
 
 
-class RecordError(ValueError):
+class RecordError(AdmlibError):
     """A run record that is unreadable or breaks the schema."""
 
 
@@ -343,10 +344,24 @@ def task_key(task_json: dict, objective: str, options: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def same_geometry(a: dict, b: dict) -> bool:
+    """Whether two task objects (docs/run-record.md) are the same task but for μ: the
+    same polygons, bounds, tip, nominal twist, margin and formulation.
+
+    >>> from admlib.geometry import rect_task
+    >>> same_geometry(rect_task(6).to_json(), rect_task(6, 0.7).to_json())
+    True
+    >>> same_geometry(rect_task(6).to_json(), rect_task(4).to_json())
+    False
+    """
+    strip = lambda d: {k: v for k, v in _clean(d).items() if k != "mu"}
+    return strip(a) == strip(b)
+
+
 def recompute(rec: dict, mu: float | None = None) -> dict:
     """Recompute Vm and margins of a record's configurations from the record alone.
 
-    ``mu`` defaults to the record's design friction; a negative μ is a ValueError.
+    ``mu`` defaults to the record's design friction; a negative μ is an AdmlibError.
     Returns a dict with four keys:
 
     - ``"vm"``: per extremal, in the record's order, Vm at μ' = mu for velocity use,
@@ -362,18 +377,46 @@ def recompute(rec: dict, mu: float | None = None) -> dict:
     """
     check_record(rec)
     task = Task.from_json(rec["task"])
-    mu = task.mu if mu is None else float(mu)
-    if mu < 0:
-        raise ValueError(f"mu must be ≥ 0, got {mu!r}")
-    A = np.array(rec["result"]["admittance"], float)[None]
     ext = rec["extremals"]
-    ids = [e["state"] for e in ext]
-    q = np.array([e["q"] for e in ext], float)
-    cs = ConfigSet.from_ids(task, ids, q, [e["use"] for e in ext])
+    cs = ConfigSet.from_ids(task, [e["state"] for e in ext], np.array([e["q"] for e in ext],
+                                                                      float),
+                            [e["use"] for e in ext])
+    return _evaluate(np.array(rec["result"]["admittance"], float), task, cs, mu)
+
+
+def evaluate_on_task(A, task: Task, mu: float | None = None, two_point: bool = True) -> dict:
+    """Vm and margins of an admittance on a task's own extremal configurations: the
+    task's contact states and extremals are analysed afresh (docs/theory.md §4, §8), so a
+    record's A can be judged on another geometry.  The keys are those of
+    :func:`recompute`, plus ``"extremals"``: the configurations, as in a record
+    (``state``, ``q``, ``use``)."""
+    from .contact import analyse
+    an = analyse(task, two_point=True)
+    cons = an.constraint
+    if not two_point:
+        cons = cons.subset(np.nonzero(cons.nc == 1)[0])
+    if task.invariant_bounds:
+        from .invariance import face_extremals
+        states = an.states if two_point else [s for s in an.states if s.kind == "single"]
+        cons = ConfigSet.concat([cons, face_extremals(task, states)])
+    cs = ConfigSet.concat([an.velocity, cons])
+    out = _evaluate(np.asarray(A, float), task, cs, mu)
+    out["extremals"] = [{"state": cs.states[cs.state[k]], "q": cs.q[k].tolist(),
+                         "use": USES[cs.use[k]]}
+                        for k in range(len(cs))]
+    return out
+
+
+def _evaluate(A, task: Task, cs: ConfigSet, mu) -> dict:
+    """:func:`recompute`'s numbers for an admittance on a configuration set."""
+    mu = task.mu if mu is None else float(mu)
+    if not mu >= 0:
+        raise AdmlibError(f"mu must be ≥ 0, got {mu!r}")
+    A = A[None]
     cm, valid = constraint_margins(A, task, cs, mu)
     m = cm.min(0)[0]
-    vel = np.array([e["use"] == "velocity" for e in ext])
-    vm = np.full(len(ext), np.nan)
+    vel = cs.use == USES.index("velocity")
+    vm = np.full(len(cs), np.nan)
     if vel.any():
         vs = cs.subset(np.nonzero(vel)[0])
         mot = resolve_motion(A, vs.wn, vs.wt, vs.nc, task.t0, mu)

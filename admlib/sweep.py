@@ -18,27 +18,34 @@ RunSpec(shape='rect', ar=0.2, mu=0.3, objective='velocity', two_point=True, seed
 """
 from __future__ import annotations
 
-import argparse
 import csv
-from contextlib import contextmanager
 import io
 import math
 import os
 import sys
 import time
 import traceback
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
 from pathlib import Path
 
 
-from .records import RecordError, read_record, task_key, write_record
+from .errors import AdmlibError
+from .executors import BLAS_VARS, blas_single_thread, executor_for, pool
+from .records import RecordError, read_record, task_key, write_record, write_text_atomic
 
 __all__ = ["RunSpec", "thesis_specs", "grid_specs", "run_spec", "record_path", "run_sweep",
-           "write_summary", "load_records", "parse_range", "add_commands", "DATA_DIR",
-           "friction_seeds", "check_neighbours", "refine_pass", "scan_records"]
+           "write_summary", "load_records", "load_cached", "parse_range", "DATA_DIR",
+           "friction_seeds", "stale_reason", "SweepError", "blas_single_thread", "pool",
+           "spec_index", "executor_for", "BLAS_VARS"]
 
 from .paths import DATA_DIR   # admlib/paths.py: the repository's folders
+
+
+class SweepError(AdmlibError):
+    """A sweep's grid that names no runs, or names them wrongly (a range, a variant)."""
+
+
 THESIS_AR = tuple(round(0.2 * k, 1) for k in range(1, 101))
 
 
@@ -117,18 +124,29 @@ def parse_range(text: str) -> list[float]:
     >>> parse_range("5:1:1")
     Traceback (most recent call last):
     ...
-    ValueError: range 5:1:1 is inverted or empty
+    admlib.sweep.SweepError: range 5:1:1 is inverted or empty
     """
+    def num(x):
+        try:
+            v = float(x)
+        except ValueError:
+            raise SweepError(f"range {text!r}: {x.strip()!r} is not a number") from None
+        if not math.isfinite(v):
+            raise SweepError(f"range {text!r}: {x.strip()!r} is not finite")
+        return v
     if ":" in text:
         parts = text.split(":")
         if len(parts) != 3:
-            raise ValueError(f"range must be start:stop:step, got {text!r}")
-        a, b, s = (float(x) for x in parts)
+            raise SweepError(f"range must be start:stop:step, got {text!r}")
+        a, b, s = (num(x) for x in parts)
         if s <= 0 or b < a:
-            raise ValueError(f"range {text} is inverted or empty")
+            raise SweepError(f"range {text} is inverted or empty")
         n = int(math.floor((b - a) / s + 1e-9)) + 1
         return [round(a + k * s, 10) for k in range(n)]
-    return [float(x) for x in text.split(",") if x.strip()]
+    out = [num(x) for x in text.split(",") if x.strip()]
+    if not out:
+        raise SweepError(f"range {text!r} names no values")
+    return out
 
 
 VARIANTS = ("default", "no-two-point")
@@ -143,12 +161,12 @@ def check_variants(text: str) -> list[str]:
     >>> check_variants("no2p")
     Traceback (most recent call last):
     ...
-    ValueError: variant must be one of default, no-two-point, got 'no2p'
+    admlib.sweep.SweepError: variant must be one of default, no-two-point, got 'no2p'
     """
     out = [v.strip() for v in str(text).split(",") if v.strip()]
     for v in out or [""]:
         if v not in VARIANTS:
-            raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {v!r}")
+            raise SweepError(f"variant must be one of {', '.join(VARIANTS)}, got {v!r}")
     return out
 
 
@@ -205,7 +223,32 @@ def _safe_options(spec):
         return False
 
 
+def stale_reason(rec: dict) -> str | None:
+    """Why a cached record may not be reused, or None.  A record is keyed by its inputs
+    (the task and options: the hash in its file name, :func:`record_path`), by the code
+    version that computed it (``provenance.admlib`` against ``admlib.__version__``, bumped
+    whenever a change alters results) and by its certification method
+    (``certification.method`` against :data:`admlib.selection.certify.METHOD`); a record
+    whose version or method differs is stale and is recomputed.
+
+    >>> from admlib import __version__
+    >>> stale_reason({"provenance": {"admlib": "0.0.1"}, "certification": {}})
+    'computed by admlib 0.0.1, not 0.1.0'
+    """
+    from . import __version__
+    from .selection.certify import METHOD
+    got = rec.get("provenance", {}).get("admlib")
+    if got != __version__:
+        return f"computed by admlib {got}, not {__version__}"
+    method = rec.get("certification", {}).get("method")
+    if rec["result"]["status"] != "failed" and method != METHOD:
+        return f"certified by {method!r}, not {METHOD!r}"
+    return None
+
+
 def _cached(path: Path, log) -> bool:
+    """Whether the record at ``path`` can be reused: readable, not failed, not stale
+    (:func:`stale_reason`).  A corrupt file is moved aside to ``.corrupt``."""
     if not path.exists():
         return False
     try:
@@ -215,25 +258,53 @@ def _cached(path: Path, log) -> bool:
         bad = path.with_suffix(".corrupt")
         os.replace(path, bad)
         return False
-    return rec["result"]["status"] != "failed"
+    if rec["result"]["status"] == "failed":
+        return False
+    why = stale_reason(rec)
+    if why is not None:
+        log(f"stale cache file, recomputing: {path}: {why}")
+        return False
+    return True
 
 
-@contextmanager
-def _pool(executor, workers, needed=True):
-    """The executor given, or (when ``needed``) a local pool of ``workers`` spawned
-    processes with single-threaded BLAS, shut down on exit."""
-    if executor is not None or not needed:
-        yield executor
-        return
-    import multiprocessing as mp
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"          # workers inherit it: thread-count-free results
-    ex = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
-                             mp_context=mp.get_context("spawn"))
-    try:
-        yield ex
-    finally:
-        ex.shutdown(wait=True, cancel_futures=True)
+class _Progress:
+    """A sweep's progress: a tqdm bar on a terminal, else a status line every 5 % of the
+    runs to run (with an ETA)."""
+
+    def __init__(self, total: int, counts: dict, todo: int, show: bool, log):
+        self.counts, self.todo, self.log = counts, todo, log
+        self.bar = None
+        if show:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, initial=counts["cached"], desc="sweep", unit="run",
+                            file=sys.stderr, dynamic_ncols=True)
+        self.t0 = time.perf_counter()
+        self.every = max(1, todo // 20)
+        self.total = total
+        self.post()
+
+    def post(self):
+        c = self.counts
+        if self.bar is not None:
+            self.bar.set_postfix(done=c["done"], cached=c["cached"], failed=c["failed"],
+                                 remaining=self.total - c["done"] - c["cached"] - c["failed"])
+
+    def step(self):
+        c = self.counts
+        if self.bar is not None:
+            self.bar.update(1)
+            self.post()
+            return
+        n = c["done"] + c["failed"]
+        if self.todo and (n % self.every == 0 or n == self.todo):
+            el = time.perf_counter() - self.t0
+            eta = el / n * (self.todo - n) if n else float("nan")
+            self.log(f"sweep: {n}/{self.todo} to run ({c['done']} done, {c['cached']} cached, "
+                     f"{c['failed']} failed), {el / 60:.1f} min, ETA {eta / 60:.1f} min")
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
 
 
 def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = None,
@@ -242,7 +313,8 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
 
     ``executor``: any concurrent.futures-style executor (``submit`` returning futures).
     Without one, a local process pool of ``workers`` processes (default: all cores).
-    Returns counts {"done", "cached", "failed", "total"} and writes ``summary.csv``."""
+    Returns counts {"done", "cached", "failed", "total"} and merges the runs' rows into
+    ``summary.csv`` (:func:`write_summary`)."""
     log = log or (lambda msg: print(msg, file=sys.stderr))
     data_dir = Path(data_dir)
     specs = list(dict.fromkeys(specs))
@@ -256,35 +328,11 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
             counts["cached"] += 1
         else:
             todo.append(s)
-    bar = None
     show = sys.stderr.isatty() if progress is None else progress
-    if show:
-        from tqdm import tqdm
-        bar = tqdm(total=len(specs), initial=counts["cached"], desc="sweep", unit="run",
-                   file=sys.stderr, dynamic_ncols=True)
-
-    def post():
-        if bar is not None:
-            bar.set_postfix(done=counts["done"], cached=counts["cached"],
-                            failed=counts["failed"],
-                            remaining=len(specs) - counts["done"] - counts["cached"] - counts["failed"])
-
-    post()
-    t_start = time.perf_counter()
-    every = max(1, len(todo) // 20)
-
-    def note():
-        """Without a terminal, a status line every 5 % of the runs (with an ETA)."""
-        n = counts["done"] + counts["failed"]
-        if bar is None and todo and (n % every == 0 or n == len(todo)):
-            el = time.perf_counter() - t_start
-            eta = el / n * (len(todo) - n) if n else float("nan")
-            log(f"sweep: {n}/{len(todo)} to run ({counts['done']} done, {counts['cached']} "
-                f"cached, {counts['failed']} failed), {el / 60:.1f} min, ETA {eta / 60:.1f} min")
-
-    index = _index(specs)
+    prog = _Progress(len(specs), counts, len(todo), show, log)
+    index = spec_index(specs)
     try:
-        with _pool(executor, workers, bool(todo)) as executor:
+        with pool(executor, workers, bool(todo)) as executor:
             # phase 1: the velocity runs; phase 2: the friction baseline, seeded with every
             # velocity admittance of its task and its neighbours (all of phase 1 is written
             # first, so the seeds do not depend on the executor's order)
@@ -307,22 +355,20 @@ def run_sweep(specs, data_dir=DATA_DIR, *, executor=None, workers: int | None = 
                             log(f"failed: {s.label()}: {rec['result']['error']}")
                         else:
                             counts["done"] += 1
-                        if bar is not None:
-                            bar.update(1)
-                        post()
-                        note()
+                        prog.step()
     finally:
-        if bar is not None:
-            bar.close()
+        prog.close()
     write_summary(specs, data_dir)
     return counts
 
 
-def _index(specs) -> dict:
+def spec_index(specs) -> dict:
+    """Specs by (shape, AR, μ, objective, two-point): the neighbour look-up of a sweep."""
     return {(s.shape, s.ar, s.mu, s.objective, s.two_point): s for s in specs}
 
 
-def _load(spec, data_dir):
+def load_cached(spec, data_dir):
+    """The cached record of a spec, or None (missing, corrupt or schema-invalid)."""
     p = record_path(spec, data_dir)
     if not p.exists():
         return None
@@ -339,151 +385,11 @@ def friction_seeds(spec: RunSpec, index: dict, data_dir=DATA_DIR) -> list:
     for k, s in sorted(index.items(), key=lambda kv: (kv[0][1], kv[0][2])):
         if (k[0] == spec.shape and k[3] == "velocity" and k[4] == spec.two_point
                 and abs(k[1] - spec.ar) <= 0.4 + 1e-9):
-            rec = _load(s, data_dir)
+            rec = load_cached(s, data_dir)
             if rec is not None and rec["result"]["status"] != "failed":
                 out.append({"source": f"velocity:{s.shape}:{s.ar:g}:{s.mu:g}",
                             "admittance": rec["result"]["admittance"]})
     return out
-
-
-def _check_job(spec, rec, seeds, rtol):
-    from .continuation import beaten_by
-    return [s for s, _ in beaten_by(rec, seeds, rtol=rtol)]
-
-
-def _value(rec):
-    """What a run optimises, as a number to minimise."""
-    r = rec["result"]
-    if r["status"] != "optimal":
-        return math.inf
-    return -r["mu_max"] if rec["objective"] == "friction" else r["vm_worst"]
-
-
-def _map(executor, fn, args, bar_desc=None, show=False):
-    """Results of fn(*a) for every a in args, in order, on the executor."""
-    futs = [executor.submit(fn, *a) for a in args]
-    bar = None
-    if show and futs:
-        from tqdm import tqdm
-        bar = tqdm(total=len(futs), desc=bar_desc, unit="run", file=sys.stderr)
-    out = []
-    for f in futs:
-        out.append(f.result())
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-    return out
-
-
-def check_neighbours(specs, data_dir=DATA_DIR, *, executor=None, workers=None,
-                     rtol: float = 0.005, progress=None, cache=None):
-    """Runs beaten by more than ``rtol`` by a neighbour's or the other objective's
-    admittance evaluated on their own task: [(spec, beating seeds)].  ``cache``: a dict
-    that keeps each check's answer keyed by the record and the seeds it was checked
-    against, so a later call re-checks only the runs whose record or neighbours changed
-    (the refine pass's second and later passes)."""
-    import hashlib
-    import json
-    from .continuation import neighbour_seeds
-    index = _index(specs)
-    jobs, keys, found = [], [], {}
-    for s in specs:
-        rec = _load(s, data_dir)
-        if rec is None or rec["result"]["status"] == "failed":
-            continue
-        seeds = neighbour_seeds(s, index, lambda x: _load(x, data_dir))
-        if not seeds:
-            continue
-        key = None
-        if cache is not None:
-            h = hashlib.sha256(json.dumps({k: v for k, v in rec.items() if k != "provenance"},
-                                          sort_keys=True).encode())
-            h.update(json.dumps(seeds, sort_keys=True).encode())
-            key = (s, rtol, h.hexdigest())
-            if key in cache:
-                found[s] = cache[key]
-                continue
-        jobs.append((s, rec, seeds, rtol))
-        keys.append(key)
-    with _pool(executor, workers, needed=bool(jobs)) as ex:
-        res = _map(ex, _check_job, jobs, "check", sys.stderr.isatty() if progress is None else progress)
-    for j, k, r in zip(jobs, keys, res):
-        found[j[0]] = r
-        if cache is not None:
-            cache[k] = r
-    return [(s, found[s]) for s in specs if found.get(s)]
-
-
-def refine_pass(specs, data_dir=DATA_DIR, *, executor=None, workers=None, max_passes=4,
-                log=None, progress=None, summary=True) -> dict:
-    """Re-optimise every run that a neighbour's or the other objective's admittance beats
-    on its own task, seeded with those admittances and its own, until no run is beaten
-    (at most ``max_passes``).  A new record replaces the old only when it is better.  The
-    checks are cached across passes (:func:`check_neighbours`); ``summary``: rewrite
-    ``summary.csv`` at the end.
-    Returns {"passes", "checked", "beaten", "improved", "gains": [relative gains]}."""
-    log = log or (lambda msg: print(msg, file=sys.stderr))
-    specs = list(dict.fromkeys(specs))
-    report = {"passes": 0, "checked": 0, "beaten": 0, "improved": 0, "gains": []}
-    cache = {}
-    for n in range(max_passes):
-        beaten = check_neighbours(specs, data_dir, executor=executor, workers=workers,
-                                  rtol=1e-6, progress=progress, cache=cache)
-        report["passes"] = n + 1
-        report["beaten"] += len(beaten)
-        log(f"refine pass {n + 1}: {len(beaten)} runs beaten by a neighbour")
-        if not beaten:
-            break
-        jobs = []
-        for s, seeds in beaten:
-            own = _load(s, data_dir)
-            mine = {"source": "self", "admittance": own["result"]["admittance"]}
-            before = [x for x in own["result"].get("seeds", []) if x["source"] != "self"]
-            jobs.append((s, list(seeds) + [mine] + before))
-        with _pool(executor, workers) as ex:
-            recs = _map(ex, run_spec, jobs, f"refine {n + 1}",
-                        sys.stderr.isatty() if progress is None else progress)
-        improved = 0
-        for (s, _), rec in zip(jobs, recs):
-            old = _load(s, data_dir)
-            if rec["result"]["status"] != "failed" and _value(rec) < _value(old) - 1e-12:
-                gain = ((_value(old) - _value(rec)) / abs(_value(old))
-                        if math.isfinite(_value(old)) and _value(old) else math.inf)
-                report["gains"].append(gain)
-                rec.setdefault("provenance", {})["refined"] = {"pass": n + 1,
-                                                               "previous": _value(old)}
-                write_record(rec, record_path(s, data_dir))
-                improved += 1
-        report["improved"] += improved
-        if not improved:
-            break
-    if summary:
-        write_summary(specs, data_dir)
-    return report
-
-
-def scan_records(specs, data_dir=DATA_DIR, *, executor=None, workers=None, stride=1,
-                 factor=10, progress=None):
-    """:func:`admlib.continuation.scan_record` on every ``stride``-th optimal record, as
-    [(record, result)], grouped by task geometry.  The records of one task geometry (shape
-    and AR: every μ, both objectives, both variants) go to one job, which builds that
-    geometry's scan grid once."""
-    from .continuation import _geometry_key
-    groups = {}
-    for s in specs[::stride]:
-        rec = _load(s, data_dir)
-        if rec is not None and rec["result"]["status"] == "optimal":
-            groups.setdefault(_geometry_key(rec["task"]), []).append(rec)
-    jobs = [(recs, factor) for recs in groups.values()]
-    with _pool(executor, workers) as ex:
-        res = _map(ex, _scan_job, jobs, "scan", sys.stderr.isatty() if progress is None else progress)
-    return [(rec, r) for (recs, _), rs in zip(jobs, res) for rec, r in zip(recs, rs)]
-
-
-def _scan_job(recs, factor):
-    from .continuation import scan_records as scan
-    return scan(recs, factor=factor)
 
 
 SUMMARY_FIELDS = ["shape", "aspect_ratio", "mu", "objective", "variant", "seed", "status",
@@ -518,16 +424,22 @@ def summary_row(spec: RunSpec, rec: dict, path: Path, data_dir: Path) -> dict:
 
 
 def write_summary(specs, data_dir=DATA_DIR) -> Path:
-    """Write ``<data_dir>/summary.csv`` (atomically) and return its path: one row per
-    run of ``specs`` whose record is cached and readable, in the order of ``specs``, with
-    the columns :data:`SUMMARY_FIELDS` (:func:`summary_row`; a failed run has only its
-    spec, status, file and time).  Specs without a record, and corrupt or schema-invalid
-    files, get no row.  ``elapsed_s`` is the run's own recorded time, not the time of
-    this call, so rebuilding the summary from the same records gives the same bytes."""
+    """Merge the rows of ``specs`` into ``<data_dir>/summary.csv`` (atomically) and return
+    its path.  A row is keyed by its record's ``file``: the row of a spec whose record is
+    cached and readable replaces the row of the same file in place, or is appended (in
+    the order of ``specs``); every other row of the file is kept, so a sweep of a few runs
+    never drops the rows of the others.  The columns are :data:`SUMMARY_FIELDS`
+    (:func:`summary_row`; a failed run has only its spec, status, file and time).  Specs
+    without a record, and corrupt or schema-invalid files, add no row.  ``elapsed_s`` is
+    the run's own recorded time, not the time of this call, so rebuilding the summary
+    from the same records gives the same bytes."""
     data_dir = Path(data_dir)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, SUMMARY_FIELDS, lineterminator="\n")
-    w.writeheader()
+    out = data_dir / "summary.csv"
+    rows = {}
+    if out.exists():
+        with out.open(newline="") as f:
+            for row in csv.DictReader(f):
+                rows[row.get("file", "")] = {k: row.get(k) or "" for k in SUMMARY_FIELDS}
     for s in specs:
         p = record_path(s, data_dir)
         if not p.exists():
@@ -536,13 +448,13 @@ def write_summary(specs, data_dir=DATA_DIR) -> Path:
             rec = read_record(p)
         except RecordError:
             continue
-        w.writerow({k: _fmt(v) for k, v in summary_row(s, rec, p, data_dir).items()})
-    out = data_dir / "summary.csv"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".csv.tmp")
-    tmp.write_text(buf.getvalue())
-    os.replace(tmp, out)
-    return out
+        row = {k: _fmt(v) for k, v in summary_row(s, rec, p, data_dir).items()}
+        rows[row["file"]] = {k: row.get(k, "") for k in SUMMARY_FIELDS}
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, SUMMARY_FIELDS, lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows.values())
+    return write_text_atomic(buf.getvalue(), out)
 
 
 def load_records(specs, data_dir=DATA_DIR, *, missing="skip"):
@@ -558,120 +470,16 @@ def load_records(specs, data_dir=DATA_DIR, *, missing="skip"):
     return out
 
 
-# ----------------------------------------------------------------------------
-# CLI
-# ----------------------------------------------------------------------------
-def _executor_for(a):
-    if a.scheduler:
-        from distributed import Client
-        client = Client(a.scheduler)
-        return client.get_executor(), client
-    return None, None
+_executor_for = executor_for        # the name admlib.simulate.montecarlo imports
+
+# The refine pass and the command line live in admlib.refine and admlib.sweep_cli; their
+# names stay importable from here (loaded on first use: they import this module).
+_MOVED = {"check_neighbours": "refine", "refine_pass": "refine", "scan_records": "refine",
+          "add_commands": "sweep_cli", "cmd_sweep": "sweep_cli", "cmd_runs": "sweep_cli"}
 
 
-def cmd_sweep(a) -> int:
-    shapes = [s.strip() for s in a.shape.split(",") if s.strip()]
-    for s in shapes:
-        if s not in ("rect", "tri", "stake"):
-            raise ValueError(f"shape must be rect, tri or stake, got {s!r}")
-    objectives = [o.strip() for o in a.objective.split(",")]
-    for o in objectives:
-        if o not in ("velocity", "friction"):
-            raise ValueError(f"objective must be velocity or friction, got {o!r}")
-    specs = grid_specs(shapes, parse_range(a.ar), parse_range(a.mu), objectives, a.variant,
-                       a.seed, a.generations, invariant=a.invariant_bounds)
-    return _sweep_cli(a, specs)
-
-
-def _sweep_cli(a, specs) -> int:
-    """Run specs on the executor the arguments ask for; exit 1 if any run failed.  With
-    ``--check-neighbours`` or ``--scan`` only check the cached records; with ``--refine``
-    run the continuation pass after the sweep."""
-    ex, client = _executor_for(a)
-    try:
-        if getattr(a, "check_neighbours", False):
-            beaten = check_neighbours(specs, a.data_dir, executor=ex, workers=a.workers)
-            for s, seeds in beaten:
-                print(f"beaten: {s.label()} by {', '.join(x['source'] for x in seeds)}")
-            print(f"{len(beaten)} runs beaten by more than 0.5 % by a neighbour's or the "
-                  f"other objective's admittance")
-            return 0
-        if getattr(a, "scan", False):
-            res = scan_records(specs, a.data_dir, executor=ex, workers=a.workers,
-                               stride=a.stride)
-            n_cfg = sum(r["configurations"] for _, r in res)
-            n_bad = sum(r["not_guided"] for _, r in res)
-            for rec, r in res:
-                if r["not_guided"]:
-                    t = rec["task"]
-                    print(f"not force-guided: {t['shape']} AR {t['aspect_ratio']:g} μ "
-                          f"{t['mu']:g} {rec['objective']}: {r['not_guided']} "
-                          f"configurations, worst {r['worst']}")
-            print(f"scan: {len(res)} optimal records, {n_cfg} configurations, {n_bad} not "
-                  f"force-guided")
-            return 0
-        c = run_sweep(specs, a.data_dir, executor=ex, workers=a.workers)
-        if getattr(a, "refine", False):
-            r = refine_pass(specs, a.data_dir, executor=ex, workers=a.workers)
-            g = sorted(r["gains"])
-            print(f"refine: {r['passes']} passes, {r['beaten']} beaten, {r['improved']} "
-                  f"improved" + (f", gain median {100 * g[len(g) // 2]:.2f} %, max "
-                                 f"{100 * g[-1]:.2f} %" if g else ""), file=sys.stderr)
-    finally:
-        if client is not None:
-            client.close()
-    print(f"{c['total']} runs: {c['done']} done, {c['cached']} cached, {c['failed']} failed",
-          file=sys.stderr)
-    return 0 if c["failed"] == 0 else 1
-
-
-def cmd_runs(a) -> int:
-    return _sweep_cli(a, thesis_specs(a.seed))
-
-
-def _variant_arg(text):
-    try:
-        return check_variants(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def add_commands(sub):
-    s = sub.add_parser("sweep", help="run a sweep over shapes × AR × μ × objective")
-    s.add_argument("--shape", default="rect,tri,stake")
-    s.add_argument("--ar", default="0.2:20:0.2")
-    s.add_argument("--mu", default="0.3,0.5,0.7")
-    s.add_argument("--objective", default="velocity,friction")
-    s.add_argument("--variant", default=["default"], type=_variant_arg,
-                   help="default and/or no-two-point (comma list)")
-    s.add_argument("--invariant-bounds", action="store_true",
-                   help="the invariant-bounds formulation (docs/theory.md §16)")
-    s.add_argument("--seed", type=int, default=1)
-    s.add_argument("--generations", type=int, default=None, help=argparse_suppress())
-    s.add_argument("--workers", type=int, default=None)
-    s.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:8786)")
-    s.add_argument("--data-dir", default=str(DATA_DIR))
-    _checks(s)
-    s.set_defaults(fn=cmd_sweep)
-    r = sub.add_parser("runs", help="refresh the thesis's full data set (1,800 runs)")
-    r.add_argument("--seed", type=int, default=1)
-    r.add_argument("--workers", type=int, default=None)
-    r.add_argument("--scheduler", default=None)
-    r.add_argument("--data-dir", default=str(DATA_DIR))
-    _checks(r)
-    r.set_defaults(fn=cmd_runs)
-
-
-def _checks(p):
-    p.add_argument("--refine", action="store_true",
-                   help="after the sweep, re-optimise runs a neighbour's admittance beats")
-    p.add_argument("--check-neighbours", action="store_true",
-                   help="only count the cached runs beaten by a neighbour by more than 0.5 %%")
-    p.add_argument("--scan", action="store_true",
-                   help="only scan the optimal cached records at 10x resolution, 8 friction steps")
-    p.add_argument("--stride", type=int, default=1, help="with --scan: every N-th run")
-
-
-def argparse_suppress():
-    import argparse
-    return argparse.SUPPRESS
+def __getattr__(name):
+    if name in _MOVED:
+        import importlib
+        return getattr(importlib.import_module(f".{_MOVED[name]}", __package__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

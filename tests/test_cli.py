@@ -196,8 +196,9 @@ def test_peg_wider_than_hole_and_bounds_outside_chamfer_are_rejected_by_the_api(
 def test_optimize_task_file_writes_an_optimal_record(capsys, tmp_path):
     out_file = tmp_path / "R.json"
     rc, out, err = _run(capsys, "optimize", "--task", EXAMPLES / "hexagon.json", "--out", out_file)
-    assert rc == 0 and out == ""
-    assert f"{out_file}: optimal" in err
+    assert rc == 0 and err == f"wrote {out_file}\n"
+    assert out.startswith("hexagon AR 3 μ 0.3 velocity: optimal, vm_worst ")
+    assert "compliance centre" in out and "three line dampers" in out
     rec = read_record(out_file)
     assert rec["result"]["status"] == "optimal"
     assert rec["task"] == _hexagon()
@@ -212,20 +213,28 @@ def test_optimize_task_file_writes_an_optimal_record(capsys, tmp_path):
     (["--no-two-point"], "velocity", False),
 ])
 def test_optimize_out(capsys, tmp_path, extra, objective, two_point):
-    out_file = tmp_path / "sub" / "R.json"
+    out_file = tmp_path / "R.json"
     rc, out, err = _run(capsys, "optimize", "--shape", "rect", "--ar", 2, "--generations", 3,
                         "--out", out_file, *extra)
-    assert rc == 0 and out == ""
+    assert rc == 0 and err == f"wrote {out_file}\n"
     rec = read_record(out_file)
     assert rec["objective"] == objective
     assert rec["options"]["two_point"] is two_point
-    assert err.startswith(f"{out_file}: {rec['result']['status']}, vm_worst ")
+    assert out.startswith(f"rect AR 2 μ 0.3 {objective}: {rec['result']['status']}, vm_worst ")
     n2 = sum(" " in e["state"] for e in rec["extremals"] if e["use"] == "constraint")
     assert (n2 > 0) is two_point
 
 
-def test_optimize_to_stdout_is_the_record(capsys):
+def test_optimize_prints_a_summary_or_with_json_the_record(capsys):
+    """Item 5: without --out the summary (A to 4 digits, the compliance centre, the line
+    dampers), not 30 KB of JSON; --json prints the record."""
     rc, out, _ = _run(capsys, "optimize", "--shape", "tri", "--ar", 1, "--generations", 2)
+    assert rc == 0 and len(out) < 3000
+    assert "A (task units" in out and "compliance centre" in out and "N·s/mm" in out
+    assert not any(len(tok) > 12 for tok in out.replace(",", " ").replace(")", " ").split()
+                   if tok.lstrip("-").replace(".", "").isdigit())
+    rc, out, _ = _run(capsys, "optimize", "--shape", "tri", "--ar", 1, "--generations", 2,
+                      "--json")
     assert rc == 0
     rec = _strict(out)
     assert rec["task"] == make_task("tri", 1).to_json()
@@ -234,11 +243,14 @@ def test_optimize_to_stdout_is_the_record(capsys):
 def test_evaluate_text_mode(capsys):
     f = EXAMPLES / "hexagon.record.json"
     rec = read_record(f)
-    rc, out, err = _run(capsys, "evaluate", f)
+    rc, out, err = _run(capsys, "evaluate", f, "--brief")
     assert rc == 0 and err == ""
     r = rec["result"]
-    assert out == (f"μ = 0.3: vm_worst = {r['vm_worst']:.6f}, min_margin = {r['min_margin']:.6f}"
-                   " (force-guided)\n")
+    line = (f"μ = 0.3: vm_worst = {r['vm_worst']:.6f}, min_margin = {r['min_margin']:.6f}"
+            " (force-guided)\n")
+    assert out == line
+    rc, out, err = _run(capsys, "evaluate", f)
+    assert rc == 0 and out.startswith(line) and "three line dampers" in out
 
 
 def test_evaluate_json_above_design_mu_is_strict(capsys):
@@ -352,3 +364,210 @@ def test_own_part_notebook_is_clean_and_runs(tmp_path):
     assert images == 3
     assert not any(o.output_type == "error" for c in ran.cells if c.cell_type == "code"
                    for o in c.outputs)
+
+
+# ---------------------------------------------------------------------------
+# issue 18: the traps a new user met
+# ---------------------------------------------------------------------------
+def _env():
+    import os
+    return {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+
+
+def test_optimize_with_stderr_on_a_terminal(tmp_path):
+    """Item 1: with stderr a terminal the progress bar (a tqdm bar without a total) is
+    shown; ``if bar:`` on it raised TypeError."""
+    import os
+    import subprocess
+    import sys
+    import threading
+    master, slave = os.openpty()
+    out_file = tmp_path / "x.json"
+    chunks = []
+
+    def drain():
+        while True:
+            try:
+                data = os.read(master, 4096)
+            except OSError:
+                return
+            if not data:
+                return
+            chunks.append(data)
+
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    p = subprocess.run([sys.executable, "-m", "admlib", "optimize", "--shape", "rect", "--ar",
+                        "2", "--generations", "2", "--out", str(out_file)],
+                       stdout=subprocess.PIPE, stderr=slave, env=_env(), timeout=300)
+    os.close(slave)
+    reader.join(5)
+    os.close(master)
+    tty = b"".join(chunks).decode(errors="replace")
+    assert p.returncode == 0, tty
+    assert "TypeError" not in tty and "Traceback" not in tty
+    assert read_record(out_file)["result"]["status"] in ("optimal", "infeasible")
+
+
+def _rect6_record():
+    return sorted((ROOT / "data" / "runs" / "rect" / "velocity").glob("rect-ar06.00-mu0.30-*"))[0]
+
+
+def test_evaluate_on_another_geometry_analyses_its_own_extremals(capsys, tmp_path):
+    """Item 2: the rect AR 6 record on an AR 4 task file.  The record's own extremals,
+    moved onto AR 4, gave min_margin −∞; the AR 4 task's own extremals give the numbers
+    the optimiser's evaluation gives (vm_worst 0.6046, min_margin 0.1202)."""
+    from admlib.records import evaluate_on_task
+    f = tmp_path / "ar4.json"
+    f.write_text(json.dumps(rect_task(4).to_json()))
+    rc, out, err = _run(capsys, "evaluate", _rect6_record(), "--task", f, "--json")
+    assert rc == 0
+    assert f"{f} is another task than the record's" in err
+    d = _strict(out)
+    assert d["extremals"] == "task" and d["force_guided"] is True
+    assert d["vm_worst"] == pytest.approx(0.6046, abs=5e-5)
+    assert d["min_margin"] == pytest.approx(0.1202, abs=5e-5)
+    # the same numbers as run.optimize's own evaluation of that A on AR 4's extremals
+    from admlib.run import _entries
+    from admlib.contact import analyse
+    A = np.array(read_record(_rect6_record())["result"]["admittance"])
+    an = analyse(rect_task(4))
+    vm = max(e["vm"] for e in _entries(rect_task(4), A, an.velocity, True))
+    mm = min(e["margin"] for e in _entries(rect_task(4), A, an.constraint, False))
+    assert d["vm_worst"] == pytest.approx(vm, rel=1e-12)
+    assert d["min_margin"] == pytest.approx(mm, rel=1e-12)
+    assert evaluate_on_task(A, rect_task(4))["vm_worst"] == d["vm_worst"]
+
+
+def test_evaluate_on_a_longer_peg_uses_that_pegs_configurations(capsys, tmp_path):
+    """Item 2, AR 12: 102 of the AR 6 record's 138 configurations penetrate the AR 12 part
+    (shapely), so judging them there was meaningless; ``evaluate --task`` judges the AR 12
+    task's own extremals, the configurations :func:`admlib.contact.analyse` gives it."""
+    from admlib.contact import analyse
+    from admlib.geometry import overlap_area
+    from admlib.records import evaluate_on_task
+    rec = read_record(_rect6_record())
+    t12 = rect_task(12)
+    q_rec = np.array([e["q"] for e in rec["extremals"]])
+    assert np.sum(overlap_area(t12, q_rec) > 1e-9) == 102 and len(q_rec) == 138
+    f = tmp_path / "ar12.json"
+    f.write_text(json.dumps(t12.to_json()))
+    rc, out, _ = _run(capsys, "evaluate", _rect6_record(), "--task", f, "--json")
+    assert rc == 0
+    d = _strict(out)
+    r = evaluate_on_task(np.array(rec["result"]["admittance"]), t12)
+    an = analyse(t12)
+    q_own = np.array([e["q"] for e in r["extremals"]])
+    np.testing.assert_array_equal(q_own, np.concatenate([an.velocity.q, an.constraint.q]))
+    assert np.sum(overlap_area(t12, q_own) > 1e-9) < len(q_own) // 4
+    assert d["extremals"] == "task" and d["vm_worst"] == r["vm_worst"]
+    assert d["min_margin"] == r["min_margin"]
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["optimize", "--shape", "rect", "--ar", "1e6"],
+     "aspect_ratio 1e+06 is too long for the bounds"),
+    (["states", "--shape", "stake", "--ar", "23"], "the peg length must be < 22.55 W"),
+    (["optimize", "--shape", "rect", "--ar", "3", "--out", "{tmp}/no/dir/x.json"],
+     "--out {tmp}/no/dir/x.json: folder {tmp}/no/dir does not exist"),
+])
+def test_nonsense_is_rejected(capsys, tmp_path, argv, msg):
+    """Item 7: a peg too long for its bounds to start above the hole, and an --out in a
+    folder that does not exist (no folder is created)."""
+    rc, out, err = _run(capsys, *[x.format(tmp=tmp_path) for x in argv])
+    assert rc == 2 and out == "" and err.startswith("error: ") and err.count("\n") == 1
+    assert msg.format(tmp=tmp_path) in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_lid_over_the_mouth_is_rejected(capsys, tmp_path):
+    """Item 7: a plate across the chamfer, below the rims, above the assembled peg."""
+    d = _hexagon()
+    f_ = d["fixed"]
+    d["fixed"] = f_[:3] + [[-1.5, 1.0], [1.0, 1.0], [1.0, 0.9], [-1.4, 0.9]] + f_[3:]
+    f = tmp_path / "lid.json"
+    f.write_text(json.dumps(d))
+    rc, out, err = _run(capsys, "states", "--task", f)
+    assert rc == 2 and out == ""
+    assert "fixed part closes the hole's mouth: material at (" in err
+    with pytest.raises(TaskError, match="closes the hole's mouth"):
+        custom_task(_H["peg"], d["fixed"])
+    assert custom_task(_H["peg"], _H["fixed"]).length == 3.0
+
+
+def test_ctrl_c_is_one_line_and_leaves_no_file(tmp_path):
+    """Item 8: SIGINT during an optimisation (rect AR 4.6 μ 0.7 takes about a minute)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    out_file = tmp_path / "x.json"
+    p = subprocess.Popen([sys.executable, "-m", "admlib", "optimize", "--shape", "rect",
+                          "--ar", "4.6", "--mu", "0.7", "--out", str(out_file)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+    time.sleep(6)
+    assert p.poll() is None, p.communicate()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert (p.returncode, out, err) == (130, "", "interrupted\n")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_help_imports_no_heavy_module():
+    """Item 9: ``--help`` loads only the command table (no numpy, scipy, matplotlib,
+    figures or book); ``python -X importtime -m admlib --help`` measures it."""
+    import subprocess
+    import sys
+    code = ("import sys, contextlib, io\n"
+            "from admlib.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    try:\n        main(['--help'])\n    except SystemExit:\n        pass\n"
+            "print('\\n'.join(sorted(sys.modules)))\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=_env(), timeout=120)
+    assert p.returncode == 0, p.stderr
+    mods = set(p.stdout.split())
+    assert "admlib.cli" in mods
+    heavy = {m for m in mods if m.split(".")[0] in ("matplotlib", "scipy", "numpy", "numba",
+                                                    "deap", "shapely", "jsonschema", "tqdm")
+             or m in ("admlib.figures", "admlib.book", "admlib.simulate", "admlib.sweep")}
+    assert heavy == set()
+
+
+@pytest.mark.parametrize("edit,msg", [
+    (lambda d: d.update(aspect_ratio=4.0), "aspect_ratio 4 does not match the peg"),
+    (lambda d: d.update(clearance=0.3), "clearance 0.3 does not match the fixed part: its "
+                                        "hole is 1.1 W wide (clearance 0.1)"),
+    (lambda d: d.update(chamfer_half_width=3.0), "chamfer_half_width 3 does not match"),
+    (lambda d: d.update(peg=rect_task(4).peg.tolist()), "peg is not the rect peg of its "
+                                                         "aspect_ratio (vertex V3"),
+    (lambda d: d.update(fixed=rect_task(6, clearance=0.3, chamfer_half_width=3).fixed.tolist()),
+     "fixed part is not the rect part of its aspect_ratio, clearance and chamfer_half_width"),
+])
+@pytest.mark.parametrize("command", ["states", "simulate"])
+def test_task_file_parameters_and_polygons_agree(capsys, tmp_path, edit, msg, command):
+    """Item 4: a thesis shape's polygons are built from its parameters, so an edited field
+    that no longer matches them is an error naming the field (never a record of another
+    AR applied to the polygon)."""
+    d = rect_task(6).to_json()
+    edit(d)
+    f = tmp_path / "edited.json"
+    f.write_text(json.dumps(d))
+    argv = ["states", "--task", f] if command == "states" else [
+        "simulate", "--task", f, "--starts", 3, "--admittance", "velocity"]
+    rc, out, err = _run(capsys, *argv)
+    assert (rc, out) == (2, "") and err.count("\n") == 1
+    assert err.startswith(f"error: {f}: ") and msg in err
+
+
+def test_simulate_refuses_a_cached_record_of_another_task(capsys, tmp_path):
+    """Item 4: a consistent rect AR 6 file with another clearance has no cached record;
+    the thesis AR 6 record is not applied to it."""
+    f = tmp_path / "c02.json"
+    f.write_text(json.dumps(rect_task(6, clearance=0.2).to_json()))
+    rc, out, err = _run(capsys, "simulate", "--task", f, "--starts", 3)
+    assert (rc, out) == (2, "")
+    assert "is for another task than this rect AR 6" in err and err.count("\n") == 1
+    rc, out, _ = _run(capsys, "simulate", "--task", f, "--starts", 3, "--admittance", "rcc",
+                      "--json")
+    assert rc == 0 and _strict(out)["starts"] == 3

@@ -9,9 +9,7 @@ from scipy.spatial import ConvexHull
 from shapely.geometry import Polygon
 
 from admlib.configs import edge_length, parse_state, single_config
-from admlib.geometry import (Bounds, TaskError, custom_task, make_task, peg_world,
-                             penetration_depth, polar_moment,
-                             polygon_area, polygon_centroid, rect_task, stake_task, tri_task)
+from admlib.geometry import (Bounds, Task, TaskError, custom_task, make_task, peg_world, penetration_depth, polar_moment, polygon_area, polygon_centroid, rect_task, stake_task, tri_task)
 from conftest import integrate, quad_area
 
 B = 2.5                                   # docs/theory.md §2: chamfer half-width
@@ -291,3 +289,29 @@ def test_area_centroid_polar_moment(poly):
     assert polar_moment(poly) == pytest.approx(rho2, rel=1e-11)
     # moments are properties of the region, not of the starting vertex
     assert polar_moment(np.roll(poly, 2, 0)) == pytest.approx(rho2, rel=1e-11)
+
+
+def test_parameters_of_a_thesis_task_describe_its_polygons():
+    """issue 18 item 4: one source of truth; a custom shape's aspect_ratio is its length."""
+    from admlib.geometry import max_aspect_ratio
+    from admlib.taskfile import check_parameters
+    for shape in ("rect", "tri", "stake"):
+        for ar in (0.2, 3.0, 20.0):
+            t = make_task(shape, ar)
+            assert check_parameters(Task.from_json(t.to_json())).aspect_ratio == ar
+    t = stake_task(6)
+    with pytest.raises(TaskError, match=r"peg is not the stake peg of its aspect_ratio and "
+                                        r"stake_tip"):
+        check_parameters(t.replace(stake_tip=2.0))
+    hexagon = custom_task([[0.5, 0], [-0.5, 0], [-0.5, -2.5], [0, -3], [0.5, -2.5]],
+                          rect_task(3).fixed, name="hexagon")
+    assert check_parameters(hexagon) is hexagon
+    with pytest.raises(TaskError, match=r"aspect_ratio 2\.5 does not match the peg: its tip "
+                                        r"lies 3 W below"):
+        Task.from_json({**hexagon.to_json(), "aspect_ratio": 2.5})
+    # the upper AR limit: the highest start must put the tip above the rim
+    assert max_aspect_ratio(rect_task(6)) == pytest.approx(24.5 - 1.95, abs=1e-12)
+    assert make_task("rect", 22.5).length == 22.5
+    with pytest.raises(TaskError, match=r"aspect_ratio 22\.6 is too long for the bounds"):
+        make_task("rect", 22.6)
+    assert rect_task(30, bounds=Bounds(y_tip=40.0)).length == 30.0

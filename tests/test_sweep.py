@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import distributed              # pinned (environment.txt): the Dask executor is tested, never skipped
 import pytest
@@ -13,6 +14,7 @@ import pytest
 from admlib.records import read_record
 from admlib.sweep import grid_specs, parse_range, record_path, run_sweep, thesis_specs
 
+ROOT = Path(__file__).resolve().parents[1]
 GEN = 6          # GA generations: enough to exercise everything, quick to run
 
 
@@ -136,3 +138,85 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
     assert c["failed"] == 1 and c["done"] == 1
     rec = read_record(record_path(specs[0], tmp_path))
     assert rec["result"]["status"] == "failed" and "boom" in rec["result"]["error"]
+
+
+def test_a_sweep_merges_its_rows_into_the_summary(tmp_path):
+    """A sweep of a few runs replaces their rows of summary.csv and keeps every other one
+    (issue 18 item 3: a one-run sweep once truncated the 1,800-line summary)."""
+    import csv
+    from admlib.sweep import SUMMARY_FIELDS, write_summary
+    specs = grid_specs(["rect"], [1.0, 2.0], [0.3], ["velocity"], seed=1, generations=2)
+    run_sweep(specs, tmp_path, workers=1, progress=False)
+    out = tmp_path / "summary.csv"
+    before = list(csv.DictReader(out.open()))
+    assert [r["aspect_ratio"] for r in before] == ["1", "2"]
+    # a row of another run (not in this sweep) and a stale row of a run of this sweep
+    other = {k: "" for k in SUMMARY_FIELDS}
+    other.update(shape="tri", aspect_ratio="9", mu="0.3", file="runs/tri/velocity/x.json")
+    stale = {**before[0], "vm_worst": "123"}
+    with out.open("w", newline="") as f:
+        w = csv.DictWriter(f, SUMMARY_FIELDS, lineterminator="\n")
+        w.writeheader()
+        w.writerows([stale, other, before[1]])
+    c = run_sweep(specs[:1], tmp_path, workers=1, progress=False)      # a one-run sweep
+    assert c["cached"] == 1
+    rows = list(csv.DictReader(out.open()))
+    assert [r["file"] for r in rows] == [before[0]["file"], other["file"], before[1]["file"]]
+    assert rows[0] == before[0] and rows[1] == other and rows[2] == before[1]
+    # rebuilding from the same records gives the same bytes
+    text = out.read_text()
+    write_summary(specs, tmp_path)
+    assert out.read_text() == text
+
+
+def test_the_pool_restores_the_blas_environment(monkeypatch):
+    from admlib.sweep import BLAS_VARS, pool
+    monkeypatch.setenv("OMP_NUM_THREADS", "7")
+    monkeypatch.delenv("MKL_NUM_THREADS", raising=False)
+    with pool(None, 1) as ex:
+        assert ex.submit(os.getenv, "OMP_NUM_THREADS").result() == "1"
+        assert all(os.environ[v] == "1" for v in BLAS_VARS)
+    assert os.environ["OMP_NUM_THREADS"] == "7" and "MKL_NUM_THREADS" not in os.environ
+
+
+def test_ctrl_c_ends_a_sweep_with_one_line_and_no_partial_file(tmp_path):
+    """SIGINT to the sweep (the parent only, so its worker keeps running unless the parent
+    ends it): one line, exit status 130, no record and no temporary file."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([sys.executable, "-m", "admlib", "sweep", "--shape", "rect", "--ar",
+                          "4.6", "--mu", "0.7", "--objective", "velocity", "--workers", "1",
+                          "--data-dir", str(tmp_path)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=env)
+    time.sleep(8)
+    assert p.poll() is None, p.communicate()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130
+    assert err == "interrupted\n" and out == ""
+    assert [f for f in tmp_path.rglob("*") if f.is_file()] == []
+
+
+@pytest.mark.parametrize("field,value,why", [
+    (("provenance", "admlib"), "0.0.9", "computed by admlib 0.0.9, not"),
+    (("certification", "method"), "grid/0", "certified by 'grid/0', not"),
+])
+def test_a_stale_cache_entry_is_recomputed(tmp_path, field, value, why):
+    """Item 19: a record of another code version or certification method is not reused."""
+    from admlib import __version__
+    from admlib.records import write_record
+    from admlib.selection.certify import METHOD
+    specs = grid_specs(["rect"], [1.0], [0.3], ["velocity"], seed=1, generations=2)
+    run_sweep(specs, tmp_path, workers=1, progress=False)
+    p = record_path(specs[0], tmp_path)
+    rec = read_record(p)
+    assert rec["provenance"]["admlib"] == __version__ and rec["certification"]["method"] == METHOD
+    rec[field[0]][field[1]] = value
+    write_record(rec, p)
+    logs = []
+    c = run_sweep(specs, tmp_path, workers=1, progress=False, log=logs.append)
+    assert c["done"] == 1 and c["cached"] == 0
+    assert any("stale cache file" in m and why in m for m in logs)
+    fresh = read_record(p)
+    assert fresh["provenance"]["admlib"] == __version__
+    assert fresh["certification"]["method"] == METHOD
+    assert run_sweep(specs, tmp_path, workers=1, progress=False)["cached"] == 1

@@ -6,7 +6,7 @@ import numpy as np
 from ..configs import ConfigSet
 from ..geometry import Task
 from ..metric import ideal_twist, second_moments, velocity_metric
-from ..screws import params_from_admittance
+from ..screws import AdmittanceError, params_from_admittance
 from .problem import BOUND_HI, BOUND_LO
 
 __all__ = ["lower_bound", "bound_seeds"]
@@ -128,7 +128,7 @@ def bound_seeds(task: Task, vs: ConfigSet, mu: float, n_top: int = 3, per: int =
             A = 0.5 * (A + A.T)
             try:
                 out.append(params_from_admittance(A))
-            except Exception:
+            except (AdmittanceError, np.linalg.LinAlgError):   # not SPD in floating point
                 continue
     out = [np.clip(p, BOUND_LO, BOUND_HI) for p in out if np.all(np.isfinite(p))]
     return np.array(out) if out else None

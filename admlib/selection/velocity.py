@@ -174,6 +174,43 @@ def _search(problem: Problem, seed: int, settings: GASettings, starts, lb: float
     return best_p, gens, restarts, "search", ga_worst
 
 
+def _seed_params(extra_seeds) -> np.ndarray:
+    """The search parameters of known admittances (m, 3, 3), clipped to the search box."""
+    from ..screws import params_from_admittance
+    return np.clip(np.array([params_from_admittance(a) for a in extra_seeds]),
+                   BOUND_LO, BOUND_HI)
+
+
+def _starts(task, velocity, seed, extra_seeds):
+    """The search's starting points: the lower bound's seeds and the known admittances."""
+    starts = [bound_seeds(task, velocity, task.mu, seed=seed)]
+    if extra_seeds is not None and len(extra_seeds):
+        starts.append(_seed_params(extra_seeds))
+    starts = [s for s in starts if s is not None and len(s)]
+    return np.vstack(starts) if starts else None
+
+
+def _better_seed(task, problem, extra_seeds, states, w_now: float, timings):
+    """A known admittance (a neighbour's, the other objective's) that is certified on this
+    task and better than ``w_now``, the worst Vm the exchange ended with, as (params,
+    certificate), or None: the search started from it, and the exchange rounds must not
+    leave the run worse than its own seeds."""
+    if extra_seeds is None or not len(extra_seeds):
+        return None
+    from .certify import certify
+    P = _seed_params(extra_seeds)
+    evs = evaluate(P, problem)
+    for i in np.argsort(evs.worst, kind="stable"):
+        if not (evs.feasible[i] and evs.worst[i] < w_now * (1 - OPTIMAL_RTOL)):
+            continue
+        t = time.perf_counter()
+        c = certify(task, admittance_from_params(P[i]), states)
+        timings["certification"] = timings.get("certification", 0.0) + time.perf_counter() - t
+        if c.violations == 0:
+            return P[i], c
+    return None
+
+
 def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, states,
                     *, seed: int = 1, settings: GASettings = GASettings(),
                     refine_rounds: int = 5, max_restarts: int = 2, gap_tol: float = 0.01,
@@ -185,13 +222,7 @@ def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
     problem = Problem(task, constraint, velocity, task.mu)
     timings, log = {}, []
     lb = lower_bound(task, velocity)[0]
-    starts = [bound_seeds(task, velocity, task.mu, seed=seed)]
-    if extra_seeds is not None and len(extra_seeds):
-        from ..screws import params_from_admittance
-        starts.append(np.clip(np.array([params_from_admittance(a) for a in extra_seeds]),
-                              BOUND_LO, BOUND_HI))
-    starts = [s for s in starts if s is not None and len(s)]
-    starts = np.vstack(starts) if starts else None
+    starts = _starts(task, velocity, seed, extra_seeds)
     symmetric = mirror_symmetric(task)
     p, gens, restarts, stop, ga_worst = _search(problem, seed, settings, starts, lb,
                                                 max_restarts=max_restarts, gap_tol=gap_tol,
@@ -230,25 +261,14 @@ def select_velocity(task: Task, constraint: ConfigSet, velocity: ConfigSet, stat
     # a known admittance (a neighbour's, the other objective's) that is certified on this
     # task and better than what the exchange ended with is kept: the search started from
     # it, and the exchange rounds must not leave the run worse than its own seeds
-    if extra_seeds is not None and len(extra_seeds):
-        from ..screws import params_from_admittance
-        from .certify import certify
-        P = np.clip(np.array([params_from_admittance(a) for a in extra_seeds]), BOUND_LO, BOUND_HI)
-        evs = evaluate(P, problem)
-        w_now = float(ev.worst[0]) if feasible else math.inf
-        for i in np.argsort(evs.worst, kind="stable"):
-            if not (evs.feasible[i] and evs.worst[i] < w_now * (1 - OPTIMAL_RTOL)):
-                continue
-            t = time.perf_counter()
-            c = certify(task, admittance_from_params(P[i]), states)
-            timings["certification"] = timings.get("certification", 0.0) + time.perf_counter() - t
-            if c.violations == 0:
-                p, cert, feasible, chosen = P[i], c, True, "seed"
-                rounds.append({"round": len(rounds), "violations": 0,
-                               "min_margin": c.min_margin,
-                               "configurations": c.stats["configurations"]})
-                ev = evaluate(p[None], problem)
-                break
+    better = _better_seed(task, problem, extra_seeds, states,
+                          float(ev.worst[0]) if feasible else math.inf, timings)
+    if better is not None:
+        p, cert = better
+        feasible, chosen = True, "seed"
+        rounds.append({"round": len(rounds), "violations": 0, "min_margin": cert.min_margin,
+                       "configurations": cert.stats["configurations"]})
+        ev = evaluate(p[None], problem)
     sel = Selection(status_of(feasible, cert.violations, cert.stats["incomplete"]), p,
                     admittance_from_params(p), ga_worst, float(ev.worst[0]),
                     float(ev.min_margin[0]), problem.constraint, rounds, timings,

@@ -16,10 +16,10 @@ import time
 import numpy as np
 
 from ..geometry import penetration_depth, rot2
-from .admittances import KINDS, admittance
-from .core import OUTCOMES, simulate
+from .admittances import KINDS, admittance, selected_record
+from .core import OUTCOMES, StartError, simulate
 
-__all__ = ["random_starts", "summary", "add_commands", "cmd_simulate"]
+__all__ = ["random_starts", "summary", "task_admittance", "add_commands", "cmd_simulate"]
 
 
 def random_starts(task, n: int, rng) -> np.ndarray:
@@ -32,13 +32,13 @@ def random_starts(task, n: int, rng) -> np.ndarray:
     ((5, 3), True)
     """
     if n < 1:
-        raise ValueError(f"starts must be ≥ 1, got {n!r}")
+        raise StartError(f"starts must be ≥ 1, got {n!r}")
     b = task.bounds
     out, tries = [], 0
     while sum(len(o) for o in out) < n:
         tries += 1
         if tries > 100:
-            raise ValueError(f"could not draw {n} non-penetrating starts for {task!r}")
+            raise StartError(f"could not draw {n} non-penetrating starts for {task!r}")
         m = 2 * n + 16
         T = np.stack([rng.uniform(*b.x_tip, m), rng.uniform(*b.y_tip, m) + task.tip[1],
                       rng.uniform(*b.theta, m)], 1)
@@ -72,11 +72,29 @@ def summary(res) -> dict:
     return out
 
 
+def task_admittance(task, kind: str) -> np.ndarray:
+    """:func:`admittance` of a kind or record path, refusing a cached record whose task is
+    not this one (another AR, clearance, chamfer or bounds: docs/run-record.md)."""
+    from pathlib import Path
+    from ..records import RecordError, same_geometry
+    if kind in ("velocity", "friction"):
+        path, rec = selected_record(task, kind)
+        if not same_geometry(rec["task"], task.to_json()):
+            raise RecordError(f"the cached {kind} record {path} is for another task than "
+                              f"this {task.shape} AR {task.aspect_ratio:g} (its polygons or "
+                              "bounds differ); optimise this task and pass its record with "
+                              "--admittance RECORD")
+    elif kind not in KINDS and not Path(kind).exists():
+        raise RecordError(f"--admittance must be one of {', '.join(KINDS)} or a run record "
+                          f"path, got {kind!r}")
+    return admittance(task, kind)
+
+
 def cmd_simulate(a) -> int:
     from ..cli import task_from_args
     task = task_from_args(a)
     a.shape, a.ar, a.mu = task.shape, task.aspect_ratio, task.mu
-    A = admittance(task, a.admittance)
+    A = task_admittance(task, a.admittance)
     t0 = time.perf_counter()
     q = random_starts(task, a.starts, np.random.default_rng(a.seed))
     t1 = time.perf_counter()

@@ -105,16 +105,16 @@ def mc_specs(shapes=MC_SHAPES, ars=MC_AR, mus=MC_MU, kinds=MC_KINDS, starts=MC_S
     """The grid shapes × AR × μ × admittance kinds × frames, in that order."""
     for k in kinds:
         if k not in KINDS:
-            raise ValueError(f"admittance must be one of {', '.join(KINDS)}, got {k!r}")
+            raise RolloutError(f"admittance must be one of {', '.join(KINDS)}, got {k!r}")
     for f in frames:
         if f not in FRAMES:
-            raise ValueError(f"nominal frame must be one of {', '.join(FRAMES)}, got {f!r}")
+            raise RolloutError(f"nominal frame must be one of {', '.join(FRAMES)}, got {f!r}")
     if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+        raise RolloutError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if protocol not in PROTOCOLS:
-        raise ValueError(f"start protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+        raise RolloutError(f"start protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}")
     if starts < 1:
-        raise ValueError(f"starts must be ≥ 1, got {starts!r}")
+        raise RolloutError(f"starts must be ≥ 1, got {starts!r}")
     return [RolloutSpec(s, float(a), float(m), k, int(starts), int(seed), f, engine, protocol,
                         float(gap))
             for s in shapes for a in ars for m in mus for k in kinds for f in frames]
@@ -366,7 +366,7 @@ def cmd_rollouts(a) -> int:
     shapes = [s.strip() for s in a.shape.split(",") if s.strip()]
     for s in shapes:
         if s not in MC_SHAPES:
-            raise ValueError(f"shape must be rect, tri or stake, got {s!r}")
+            raise RolloutError(f"shape must be rect, tri or stake, got {s!r}")
     kinds = [k.strip() for k in a.admittance.split(",") if k.strip()]
     frames = [f.strip() for f in a.nominal_frame.split(",") if f.strip()]
     specs = mc_specs(shapes, parse_range(a.ar), parse_range(a.mu), kinds, a.starts, a.seed,
