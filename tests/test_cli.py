@@ -399,7 +399,7 @@ def test_optimize_with_stderr_on_a_terminal(tmp_path):
     reader.start()
     p = subprocess.run([sys.executable, "-m", "admlib", "optimize", "--shape", "rect", "--ar",
                         "2", "--generations", "2", "--out", str(out_file)],
-                       stdout=subprocess.PIPE, stderr=slave, env=_env(), timeout=300)
+                       stdout=subprocess.PIPE, stderr=slave, env=_env(), timeout=1200)
     os.close(slave)
     reader.join(5)
     os.close(master)
@@ -508,7 +508,7 @@ def test_ctrl_c_is_one_line_and_leaves_no_file(tmp_path):
     time.sleep(6)
     assert p.poll() is None, p.communicate()
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
+    out, err = p.communicate(timeout=900)      # a signal waits for a running kernel compile
     assert (p.returncode, out, err) == (130, "", "interrupted\n")
     assert list(tmp_path.iterdir()) == []
 

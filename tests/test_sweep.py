@@ -179,6 +179,19 @@ def test_the_pool_restores_the_blas_environment(monkeypatch):
     assert os.environ["OMP_NUM_THREADS"] == "7" and "MKL_NUM_THREADS" not in os.environ
 
 
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
 def test_ctrl_c_ends_a_sweep_with_one_line_and_no_partial_file(tmp_path):
     """SIGINT to the sweep (the parent only, so its worker keeps running unless the parent
     ends it): one line, exit status 130, no record and no temporary file."""
@@ -187,10 +200,13 @@ def test_ctrl_c_ends_a_sweep_with_one_line_and_no_partial_file(tmp_path):
                           "4.6", "--mu", "0.7", "--objective", "velocity", "--workers", "1",
                           "--data-dir", str(tmp_path)], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, env=env)
-    time.sleep(8)
-    assert p.poll() is None, p.communicate()
+    deadline = time.time() + 900
+    while not _children(p.pid) and time.time() < deadline:     # the worker is running
+        assert p.poll() is None, p.communicate()
+        time.sleep(0.5)
+    assert _children(p.pid)
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
+    out, err = p.communicate(timeout=900)
     assert p.returncode == 130
     assert err == "interrupted\n" and out == ""
     assert [f for f in tmp_path.rglob("*") if f.is_file()] == []

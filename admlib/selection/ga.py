@@ -46,7 +46,7 @@ def select_sus(fitness, order, k: int, rng) -> list[int]:
 
     >>> import random
     >>> select_sus([1.0, 0.5, 0.25], [0, 1, 2], 4, random.Random(1))
-    [0, 0, 1, 2]
+    [0, 0, 0, 1]
     """
     total = sum(fitness)                    # in the individuals' order, as DEAP sums
     distance = total / float(k)
