@@ -31,7 +31,7 @@ TaskError.__module__ = "admlib.geometry"     # its public home (admlib.geometry.
 # and checking one never imports a module.
 _OTHER = (("admlib.screws", "AdmittanceError"), ("admlib.simulate.core", "StartError"),
           ("admlib.simulate.admittances", "MissingRecord"),
-          ("admlib.simulate.montecarlo", "RolloutError"))
+          ("admlib.simulate.montecarlo", "RolloutError"), ("admlib.simulate.rollfile", "RolloutError"))
 
 
 def is_user_error(exc: BaseException) -> bool:
