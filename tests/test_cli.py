@@ -504,7 +504,8 @@ def test_ctrl_c_is_one_line_and_leaves_no_file(tmp_path):
     out_file = tmp_path / "x.json"
     p = subprocess.Popen([sys.executable, "-m", "admlib", "optimize", "--shape", "rect",
                           "--ar", "4.6", "--mu", "0.7", "--out", str(out_file)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(6)
     assert p.poll() is None, p.communicate()
     p.send_signal(signal.SIGINT)

@@ -179,6 +179,12 @@ def test_the_pool_restores_the_blas_environment(monkeypatch):
     assert os.environ["OMP_NUM_THREADS"] == "7" and "MKL_NUM_THREADS" not in os.environ
 
 
+def _default_sigint():
+    """In the child: Ctrl-C's default action (a shell without job control starts
+    background commands, and so this test's runner, with SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _children(pid: int) -> list[int]:
     """The processes whose parent is ``pid`` (from /proc)."""
     out = []
@@ -199,7 +205,7 @@ def test_ctrl_c_ends_a_sweep_with_one_line_and_no_partial_file(tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "admlib", "sweep", "--shape", "rect", "--ar",
                           "4.6", "--mu", "0.7", "--objective", "velocity", "--workers", "1",
                           "--data-dir", str(tmp_path)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=env)
+                         stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_default_sigint)
     deadline = time.time() + 900
     while not _children(p.pid) and time.time() < deadline:     # the worker is running
         assert p.poll() is None, p.communicate()
