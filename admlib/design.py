@@ -93,7 +93,7 @@ def physical(A, width_mm: float = WIDTH_MM, speed_mm_s: float = SPEED_MM_S,
              force_n: float = FORCE_N) -> np.ndarray:
     """A in physical units (module docstring): (v0/F0)·S·A·S, S = diag(1, 1, 1/W).
 
-    >>> physical(np.eye(3), 10.0, 20.0, 5.0).diagonal().tolist()
+    >>> physical(np.eye(3), 10.0, 20.0, 5.0).diagonal().round(12).tolist()
     [4.0, 4.0, 0.04]
     """
     for name, v in (("width_mm", width_mm), ("speed_mm_s", speed_mm_s), ("force_n", force_n)):

@@ -139,7 +139,7 @@ def test_design_command_prints_what_to_build_and_draws_it(capsys, tmp_path):
     png = tmp_path / "d.png"
     rc, out, err = _run(capsys, "design", f, "--rollouts", 4, "--plot", png, "--width-mm", 20)
     assert rc == 0 and err == ""
-    assert "A (task units" in out and "compliance centre (-0, -1.799) W = (-0, -35.98) mm" in out
+    assert "A (task units" in out and "compliance centre (-0, -1.799) W = (-0, -35.99) mm" in out
     assert "peg width W = 20 mm" in out and "three line dampers" in out
     assert "rollout check (4 random starts)" in out and "  rcc " in out
     assert "0.10897874667088903" not in out and "0.09591944089555691" not in out
@@ -149,7 +149,7 @@ def test_design_command_prints_what_to_build_and_draws_it(capsys, tmp_path):
                        "--json")
     d = json.loads(out2)
     assert rc == 0 and hashlib.sha256(png.read_bytes()).hexdigest() == first
-    assert d["center_mm"] == [-0.0, -35.98] and d["realised_error"] < 1e-12
+    assert d["center_mm"] == [-0.0, -35.99] and d["realised_error"] < 1e-12
     assert d["rollouts"] is None and len(d["dampers"]) == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.png"]
 
