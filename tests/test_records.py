@@ -293,7 +293,7 @@ def _cli(*args):
 
 def test_cli_optimize_to_stdout_and_evaluate(tmp_path):
     out = _cli("optimize", "--shape", "tri", "--ar", "2", "--mu", "0.3", "--seed", "3",
-               "--generations", "8")
+               "--generations", "8", "--json")
     assert out.returncode == 0, out.stderr
     rec = check_record(json.loads(out.stdout))
     assert rec["task"]["shape"] == "tri"
