@@ -185,3 +185,38 @@ def test_no_function_over_80_lines():
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 n = node.end_lineno - node.lineno + 1
                 assert n <= 80, f"{name}:{node.lineno} {node.name} is {n} lines"
+
+
+def _committed():
+    for f in sorted((ROOT / "data" / "runs").glob("*/*/*.json")):
+        yield f, json.loads(f.read_text())
+
+
+def test_every_committed_friction_record_is_certified_at_its_mu_max():
+    """Re-certified from the stored A (benchmarks/audit_status.py --write): each friction
+    record's certificate covers [0, μ_max]; records without mu_range (the velocity ones
+    not recomputed) were certified at their task's μ."""
+    n = 0
+    for f, rec in _committed():
+        c = rec["certification"]
+        if rec["objective"] == "friction":
+            n += 1
+            assert c["mu_range"] == [0.0, rec["result"]["mu_max"]], f.name
+            assert c["recomputed"] and c["rounds"][-1]["mu"] == rec["result"]["mu_max"]
+            assert c["violations"] == 0 or rec["result"]["status"] == "infeasible", f.name
+        elif "mu_range" in c:
+            assert c["mu_range"] == [0.0, rec["task"]["mu"]], f.name
+        if rec["result"]["status"] == "optimal":
+            assert not c.get("incomplete_states") and c["violations"] == 0, f.name
+    assert n == 300
+
+
+def test_summary_csv_matches_the_records():
+    import csv
+    rows = {r["file"]: r for r in csv.DictReader((ROOT / "data" / "summary.csv").open())}
+    assert len(rows) == 1800
+    for f, rec in _committed():
+        row = rows[str(f.relative_to(ROOT / "data"))]
+        assert row["status"] == rec["result"]["status"], f.name
+        assert float(row["mu_max"]) == pytest.approx(rec["result"]["mu_max"], rel=1e-9)
+        assert int(row["certification_violations"]) == rec["certification"]["violations"]
