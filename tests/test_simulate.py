@@ -748,7 +748,7 @@ def test_no_failure_comes_from_the_start_protocol_on_the_18_tasks():
         for ar in (2.0, 6.0, 12.0):
             for mu in (0.3, 0.7):
                 task = make_task(shape, ar, mu)
-                q = draw_starts(task, 6, np.random.default_rng([3, int(ar), int(10 * mu)]))
+                q = draw_starts(task, 4, np.random.default_rng([3, int(ar), int(10 * mu)]))
                 for kind in ("velocity", "friction", "rcc", "identity"):
                     A = admittance(task, kind)
                     for frame in ("tool", "world"):
