@@ -147,6 +147,8 @@ def cmd_optimize(a) -> int:
     if a.json:
         sys.stdout.write(dumps(rec))
     else:
+        from .run import summary
+        print(summary(rec, a.out))
         _print_design(a, rec)
     return 0
 
@@ -240,6 +242,7 @@ def cmd_evaluate(a) -> int:
     file's task's own states and extremals, analysed afresh."""
     import numpy as np
     from .records import evaluate_on_task, read_record, read_task, recompute, same_geometry
+    from .run import certified_mu, certified_note
     rec = read_record(a.record)
     task_json, own = rec["task"], True
     if a.task is not None:
@@ -265,7 +268,8 @@ def cmd_evaluate(a) -> int:
            "vm_worst": _finite_or_none(r["vm_worst"]), "min_margin": _finite_or_none(m),
            "min_margin_kind": ("finite" if m is not None and math.isfinite(m)
                                else "invalid" if m is not None and m < 0 else "none"),
-           "force_guided": bool(m is not None and m >= task_json["margin_min"])}
+           "force_guided": bool(m is not None and m >= task_json["margin_min"]),
+           "certified": bool(own and mu <= certified_mu(rec) + 1e-12)}
     if a.plot:
         check_out(a.plot, "--plot")
     if a.json:
@@ -275,8 +279,10 @@ def cmd_evaluate(a) -> int:
     mm = {"finite": f"{m:.6f}" if out["min_margin"] is not None else "",
           "invalid": "−∞ (a motion without a valid contact mode)",
           "none": "— (no constraint configuration)"}[out["min_margin_kind"]]
+    note = (certified_note(rec, mu) if own
+            else "not certified: the record's certificate is for its own task")
     print(f"μ = {mu:g}: vm_worst = {vm}, min_margin = {mm}"
-          f" ({'force-guided' if out['force_guided'] else 'NOT force-guided'})")
+          f" ({'force-guided' if out['force_guided'] else 'NOT force-guided'}; {note})")
     if not a.brief:
         _print_design(a, rec, None if own else task)
     return 0

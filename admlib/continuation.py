@@ -26,7 +26,7 @@ from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
 from .reduction import constraint_margins
 
-__all__ = ["neighbour_specs", "neighbour_seeds", "beaten_by", "scan_grid", "scan_frictions",
+__all__ = ["geometry_key", "neighbour_specs", "neighbour_seeds", "beaten_by", "scan_grid", "scan_frictions",
            "ScanGrid", "scan_record", "scan_records", "BEAT_RTOL", "MU_ATOL"]
 
 BEAT_RTOL = 1e-6           # a candidate must be better by this (relative) to count
@@ -226,7 +226,9 @@ class ScanGrid:
                 "worst": bad[0] if bad else None, "bad": bad}
 
 
-def _geometry_key(task_json: dict) -> str:
+def geometry_key(task_json: dict) -> str:
+    """A task record's geometry as a string key: every field but μ (tasks that differ only
+    in friction share one grid)."""
     import json
     return json.dumps({k: v for k, v in task_json.items() if k != "mu"}, sort_keys=True)
 
@@ -238,7 +240,7 @@ def scan_records(recs, *, factor: int = 10, steps: int = 8, grids=None) -> list:
     out = []
     for rec in recs:
         task = Task.from_json(rec["task"])
-        key = (_geometry_key(rec["task"]), factor)
+        key = (geometry_key(rec["task"]), factor)
         g = grids.get(key)
         if g is None:
             g = grids[key] = ScanGrid(task, analyse(task, two_point=True).states, factor)

@@ -138,12 +138,12 @@ def scan_records(specs, data_dir=DATA_DIR, *, executor=None, workers=None, strid
     [(record, result)], grouped by task geometry.  The records of one task geometry (shape
     and AR: every μ, both objectives, both variants) go to one job, which builds that
     geometry's scan grid once."""
-    from .continuation import _geometry_key
+    from .continuation import geometry_key
     groups = {}
     for s in specs[::stride]:
         rec = load_cached(s, data_dir)
         if rec is not None and rec["result"]["status"] == "optimal":
-            groups.setdefault(_geometry_key(rec["task"]), []).append(rec)
+            groups.setdefault(geometry_key(rec["task"]), []).append(rec)
     jobs = [(recs, factor) for recs in groups.values()]
     with pool(executor, workers) as ex:
         res = _map(ex, _scan_job, jobs, "scan", sys.stderr.isatty() if progress is None else progress)

@@ -470,8 +470,6 @@ def load_records(specs, data_dir=DATA_DIR, *, missing="skip"):
     return out
 
 
-_executor_for = executor_for        # the name admlib.simulate.montecarlo imports
-
 # The refine pass and the command line live in admlib.refine and admlib.sweep_cli; their
 # names stay importable from here (loaded on first use: they import this module).
 _MOVED = {"check_neighbours": "refine", "refine_pass": "refine", "scan_records": "refine",

@@ -692,7 +692,8 @@ def test_simulate_command(capsys, tmp_path):
     # rect AR 3 at μ 0.7 under the identity: of the 20 paths 9 fail inside the bounds, 2
     # after leaving them
     assert main(["simulate", "--shape", "rect", "--ar", "3", "--mu", "0.7", "--admittance",
-                 "identity", "--starts", "20", "--seed", "2", "--json"]) == 0
+                 "identity", "--starts", "20", "--seed", "2", "--protocol", "height",
+                 "--json"]) == 0
     out = __import__("json").loads(capsys.readouterr().out)
     assert out["starts"] == 20 and sum(out[k] for k in OUTCOMES) == 20
     # the same 20 starts simulated directly: the counts the command printed
@@ -703,6 +704,32 @@ def test_simulate_command(capsys, tmp_path):
     assert main(["simulate", "--shape", "rect", "--ar", "6", "--admittance",
                  str(tmp_path / "nope.json"), "--starts", "5"]) == 2
     assert "nope.json" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("engine", ["quasistatic", "mujoco"])
+def test_simulate_command_engine_and_frame(capsys, engine):
+    """``--engine`` and ``--nominal-frame`` answer the question asked: the counts are those
+    of that engine, in that frame, on the gap protocol's starts (and the JSON names them)."""
+    from admlib.cli import main
+    from admlib.simulate.starts import draw_starts
+    argv = ["simulate", "--shape", "rect", "--ar", "6", "--mu", "0.3", "--admittance",
+            "velocity", "--starts", "6", "--seed", "3", "--engine", engine,
+            "--nominal-frame", "world", "--json"]
+    assert main(argv) == 0
+    out = __import__("json").loads(capsys.readouterr().out)
+    assert (out["engine"], out["nominal_frame"], out["protocol"]) == (engine, "world", "gap")
+    task = make_task("rect", 6, 0.3)
+    A = np.array(out["admittance_matrix"])
+    q = draw_starts(task, 6, np.random.default_rng(3), "gap")
+    if engine == "mujoco":
+        from admlib.simulate.mjengine import simulate_mujoco
+        res = simulate_mujoco(task, A, q, nominal_frame="world")
+    else:
+        res = simulate(task, A, q, nominal_frame="world")
+    assert {k: out[k] for k in OUTCOMES} == res.counts()
+    with pytest.raises(SystemExit) as e:                             # not a frame
+        main(argv[:-3] + ["--nominal-frame", "body"])
+    assert e.value.code == 2 and "'body'" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------

@@ -1,11 +1,18 @@
 """``python -m admlib simulate``: rollouts of one task under one admittance (issue 10).
 
     python -m admlib simulate --shape rect --ar 6 --mu 0.3 \\
-        [--admittance velocity|friction|rcc|identity|RECORD] [--starts N] [--seed S] [--json]
+        [--admittance velocity|friction|rcc|rcc-tuned|identity|RECORD] [--starts N] [--seed S]
+        [--engine quasistatic|mujoco] [--nominal-frame tool|world] [--protocol gap|height]
+        [--json]
     python -m admlib simulate --task FILE ...
 
-Starts are drawn uniformly over the misalignment bounds (tip x, tip height, θ) with
-``numpy.random.default_rng(seed)``, keeping those that do not penetrate the fixed part.
+Starts are drawn with ``numpy.random.default_rng(seed)`` by a protocol of
+:mod:`admlib.simulate.starts`: ``gap`` (default; x_T and θ uniform over the bounds, the peg's
+lowest point 0.2 W above the fixed part) or ``height`` (the tip height uniform over the
+bounds as well, the protocol of the first rollouts). The nominal motion is along the peg's
+axis (``--nominal-frame tool``, the thesis's t0_B = (0, −1, 0)) or straight down in the
+world (``world``). ``--engine mujoco`` rolls the same starts out in MuJoCo
+(:mod:`admlib.simulate.mjengine`) instead of the quasi-static simulator.
 Prints the outcome rates, insertion times, peak force, bound excursions and timings.
 """
 from __future__ import annotations
@@ -96,17 +103,24 @@ def cmd_simulate(a) -> int:
     a.shape, a.ar, a.mu = task.shape, task.aspect_ratio, task.mu
     A = task_admittance(task, a.admittance)
     t0 = time.perf_counter()
-    q = random_starts(task, a.starts, np.random.default_rng(a.seed))
+    from .starts import draw_starts
+    q = draw_starts(task, a.starts, np.random.default_rng(a.seed), a.protocol)
     t1 = time.perf_counter()
-    res = simulate(task, A, q)
+    if a.engine == "mujoco":
+        from .mjengine import simulate_mujoco
+        res = simulate_mujoco(task, A, q, nominal_frame=a.nominal_frame)
+    else:
+        res = simulate(task, A, q, nominal_frame=a.nominal_frame)
     s = summary(res)
     s.update({"shape": a.shape, "aspect_ratio": a.ar, "mu": a.mu, "admittance": a.admittance,
-              "seed": a.seed, "admittance_matrix": A.tolist(), "draw_s": t1 - t0})
+              "seed": a.seed, "engine": a.engine, "nominal_frame": a.nominal_frame,
+              "protocol": a.protocol, "admittance_matrix": A.tolist(), "draw_s": t1 - t0})
     if a.json:
         print(json.dumps(s))
         return 0
     print(f"{a.shape} AR {a.ar:g} μ {a.mu:g}, admittance {a.admittance}: {s['starts']} starts "
-          f"(seed {a.seed})")
+          f"(seed {a.seed}, {a.protocol} protocol), {a.engine} engine, {a.nominal_frame}-frame "
+          "approach")
     for k in OUTCOMES:
         print(f"  {k:<14}{s[k]:>7}  {100 * s[k + '_rate']:6.2f} %")
     fmt = lambda v: "—" if v is None else f"{v:.3f}"
@@ -129,5 +143,13 @@ def add_commands(sub):
                    help=f"{'|'.join(KINDS)} or the path of a run record (default velocity)")
     p.add_argument("--starts", type=int, default=1000)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--engine", choices=("quasistatic", "mujoco"), default="quasistatic",
+                   help="the quasi-static simulator (default) or MuJoCo")
+    p.add_argument("--nominal-frame", choices=("tool", "world"), default="tool",
+                   help="approach along the peg's axis (tool, the thesis's t0) or straight "
+                        "down in the world")
+    p.add_argument("--protocol", choices=("gap", "height"), default="gap",
+                   help="start protocol (admlib.simulate.starts; default gap: 0.2 W above "
+                        "the fixed part)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(fn=cmd_simulate)

@@ -362,7 +362,7 @@ def load_rollouts(specs, data_dir=DATA_DIR, *, missing: str = "raise") -> list:
 # CLI
 # ----------------------------------------------------------------------------
 def cmd_rollouts(a) -> int:
-    from ..sweep import _executor_for, parse_range
+    from ..sweep import executor_for, parse_range
     shapes = [s.strip() for s in a.shape.split(",") if s.strip()]
     for s in shapes:
         if s not in MC_SHAPES:
@@ -371,7 +371,7 @@ def cmd_rollouts(a) -> int:
     frames = [f.strip() for f in a.nominal_frame.split(",") if f.strip()]
     specs = mc_specs(shapes, parse_range(a.ar), parse_range(a.mu), kinds, a.starts, a.seed,
                      frames, a.engine, a.protocol, a.gap)
-    ex, client = _executor_for(a)
+    ex, client = executor_for(a)
     try:
         c = run_rollouts(specs, a.data_dir, executor=ex, workers=a.workers)
     finally:
