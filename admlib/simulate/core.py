@@ -63,7 +63,7 @@ from ..screws import AdmittanceError, check_admittance
 from .stepper import FRAMES
 
 __all__ = ["OUTCOMES", "JAM_CAUSES", "SIM_VERSION", "Settings", "Rollouts", "simulate",
-           "check_starts", "StartError"]
+           "check_law", "check_starts", "StartError"]
 
 OUTCOMES = ("assembled", "jammed", "stalled", "out_of_bounds", "step_limit")
 ASSEMBLED, JAMMED, STALLED, OUT_OF_BOUNDS, STEP_LIMIT = range(5)
@@ -213,6 +213,22 @@ def check_starts(task: Task, starts) -> np.ndarray:
 
 
 
+def check_law(task: Task, A, mu):
+    """The control law's inputs checked for either engine: A one SPD 3×3 matrix (body
+    frame, body origin) and μ' finite and ≥ 0 (``None``: the task's design μ). Returns
+    ``(A, mu)``; a bad value raises naming it."""
+    try:
+        A = check_admittance(np.array(A, float))
+    except AdmittanceError as e:
+        raise AdmittanceError(f"admittance {np.array(A).tolist()!r}: {e}") from None
+    if A.shape != (3, 3):
+        raise AdmittanceError(f"admittance must be one 3×3 matrix, got shape {A.shape}")
+    mu = task.mu if mu is None else float(mu)
+    if not (math.isfinite(mu) and mu >= 0):
+        raise ValueError(f"friction mu must be a finite number ≥ 0, got {mu!r}")
+    return A, mu
+
+
 def simulate(task: Task, A, starts, *, mu: float | None = None,
              settings: Settings | None = None, **kw) -> Rollouts:
     """Simulate insertions from every start under admittance A at friction μ'
@@ -232,15 +248,7 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
         st = Settings(**{**st.__dict__, **kw})
     if st.nominal_frame not in FRAMES:
         raise ValueError(f"nominal_frame must be one of {', '.join(FRAMES)}, got {st.nominal_frame!r}")
-    try:
-        A = check_admittance(np.array(A, float))
-    except AdmittanceError as e:
-        raise AdmittanceError(f"admittance {np.array(A).tolist()!r}: {e}") from None
-    if A.shape != (3, 3):
-        raise AdmittanceError(f"admittance must be one 3×3 matrix, got shape {A.shape}")
-    mu = task.mu if mu is None else float(mu)
-    if not (math.isfinite(mu) and mu >= 0):
-        raise ValueError(f"friction mu must be a finite number ≥ 0, got {mu!r}")
+    A, mu = check_law(task, A, mu)
     q = check_starts(task, starts)
     sim = Stepper(task, A, mu, st.nominal_frame, st.oob_theta, st.oob_x, st.project)
     b = Batch(task, sim, q, st, {n: k for k, n in enumerate(OUTCOMES)}, JAM_CAUSES).run()

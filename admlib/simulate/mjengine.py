@@ -83,7 +83,6 @@ import numpy as np
 
 from ..geometry import Task, tip_world
 from ..metric import rms_misalignment
-from ..screws import AdmittanceError, check_admittance
 from .core import ASSEMBLED, JAMMED, OUT_OF_BOUNDS, STALLED, STEP_LIMIT, Rollouts, check_starts
 from .mjmodel import (NOMINAL_FRAMES, SLOT_WIDTH, SLOTS, MjSettings, build_mjcf, convex_pieces,
                       nominal_twist_body)
@@ -315,15 +314,8 @@ def _check(task: Task, A, mu, nominal_frame: str, st: MjSettings):
     if nominal_frame not in NOMINAL_FRAMES:
         raise ValueError(f"nominal_frame must be one of {', '.join(NOMINAL_FRAMES)}, "
                          f"got {nominal_frame!r}")
-    try:
-        A = check_admittance(np.array(A, float))
-    except AdmittanceError as e:
-        raise AdmittanceError(f"admittance {np.array(A).tolist()!r}: {e}") from None
-    if A.shape != (3, 3):
-        raise AdmittanceError(f"admittance must be one 3×3 matrix, got shape {A.shape}")
-    mu = task.mu if mu is None else float(mu)
-    if not (math.isfinite(mu) and mu >= 0):
-        raise ValueError(f"friction mu must be a finite number ≥ 0, got {mu!r}")
+    from .core import check_law
+    A, mu = check_law(task, A, mu)
     for name in ("dt", "mass", "hole_mass", "timeconst_steps", "max_time", "stall_window",
                  "rest_window", "rest_speed", "half_z"):
         v = getattr(st, name)
