@@ -148,8 +148,9 @@ def cmd_optimize(a) -> int:
         sys.stdout.write(dumps(rec))
     else:
         from .run import summary
-        print(summary(rec, a.out))
         _print_design(a, rec)
+        print("what the record has shown:")
+        print(summary(rec))
     return 0
 
 

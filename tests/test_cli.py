@@ -201,6 +201,9 @@ def test_optimize_task_file_writes_an_optimal_record(capsys, tmp_path):
     assert "compliance centre" in out and "three line dampers" in out
     rec = read_record(out_file)
     assert rec["result"]["status"] == "optimal"
+    from admlib.run import summary
+    assert out.endswith("what the record has shown:\n" + summary(rec) + "\n")
+    assert "certified for μ ≤ 0.3" in out and "over the certificate's" in out
     assert rec["task"] == _hexagon()
     committed = read_record(EXAMPLES / "hexagon.record.json")
     assert rec["result"]["vm_worst"] == pytest.approx(committed["result"]["vm_worst"], abs=1e-9)
@@ -247,10 +250,13 @@ def test_evaluate_text_mode(capsys):
     assert rc == 0 and err == ""
     r = rec["result"]
     line = (f"μ = 0.3: vm_worst = {r['vm_worst']:.6f}, min_margin = {r['min_margin']:.6f}"
-            " (force-guided)\n")
+            " (force-guided; certified for μ ≤ 0.3)\n")
     assert out == line
     rc, out, err = _run(capsys, "evaluate", f)
     assert rc == 0 and out.startswith(line) and "three line dampers" in out
+    # above the μ its certificate covers the line says so
+    rc, out, err = _run(capsys, "evaluate", f, "--mu", 0.5, "--brief")
+    assert rc == 0 and "NOT certified at μ = 0.5 (certified for μ ≤ 0.3)" in out
 
 
 def test_evaluate_json_above_design_mu_is_strict(capsys):
