@@ -36,7 +36,7 @@ from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
 from .reduction import constraint_margins
 
-__all__ = ["SCHEMA", "RecordError", "check_record", "check_task", "validator", "read_record",
+__all__ = ["csv_value", "SCHEMA", "RecordError", "check_record", "check_task", "validator", "read_record",
            "read_task", "write_record", "recompute", "evaluate_on_task", "same_geometry", "task_key", "dumps", "write_text_atomic"]
 
 SCHEMA = "admlib.run/1"
@@ -429,3 +429,16 @@ def _evaluate(A, task: Task, cs: ConfigSet, mu) -> dict:
         "vm_worst": float(np.nanmax(vm)) if vel.any() else 0.0,
         "min_margin": float(mins.min()) if len(mins) else math.inf,
     }
+
+
+def csv_value(v) -> str:
+    """One summary-CSV cell: empty for None, floats to 10 significant digits.
+
+    >>> csv_value(None), csv_value(0.1 + 0.2), csv_value(3)
+    ('', '0.3', '3')
+    """
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    return str(v)

@@ -28,6 +28,7 @@ import traceback
 from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
 from pathlib import Path
+from .records import csv_value
 
 
 from .errors import AdmlibError
@@ -398,14 +399,6 @@ SUMMARY_FIELDS = ["shape", "aspect_ratio", "mu", "objective", "variant", "seed",
                   "certification_violations", "elapsed_s", "file"]
 
 
-def _fmt(v):
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return f"{v:.10g}"
-    return str(v)
-
-
 def summary_row(spec: RunSpec, rec: dict, path: Path, data_dir: Path) -> dict:
     r = rec["result"]
     row = {"shape": spec.shape, "aspect_ratio": spec.ar, "mu": spec.mu,
@@ -448,7 +441,7 @@ def write_summary(specs, data_dir=DATA_DIR) -> Path:
             rec = read_record(p)
         except RecordError:
             continue
-        row = {k: _fmt(v) for k, v in summary_row(s, rec, p, data_dir).items()}
+        row = {k: csv_value(v) for k, v in summary_row(s, rec, p, data_dir).items()}
         rows[row["file"]] = {k: row.get(k, "") for k in SUMMARY_FIELDS}
     buf = io.StringIO()
     w = csv.DictWriter(buf, SUMMARY_FIELDS, lineterminator="\n")

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..records import csv_value
+
 from .core import JAM_CAUSES, OUTCOMES
 
 __all__ = ["SCHEMA", "COLUMNS", "SUMMARY_FIELDS", "RolloutError", "digest", "starts_digest",
@@ -256,14 +258,6 @@ def summary_row(doc, path=None, data_dir=None) -> dict:
     return row
 
 
-def _fmt(v):
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return f"{v:.10g}"
-    return str(v)
-
-
 def write_summary(paths, data_dir) -> Path:
     """``rollouts/summary.csv``: a row per readable rollout file of ``paths``."""
     data_dir = Path(data_dir)
@@ -277,7 +271,7 @@ def write_summary(paths, data_dir) -> Path:
             doc = read_doc(p)
         except RolloutError:
             continue
-        w.writerow({k: _fmt(v) for k, v in summary_row(doc, p, data_dir).items()})
+        w.writerow({k: csv_value(v) for k, v in summary_row(doc, p, data_dir).items()})
     out = data_dir / "rollouts" / "summary.csv"
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".csv.tmp")
