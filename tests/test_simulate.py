@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from admlib.bounds import Bounds
 from admlib.configs import (ConfigSet, contact_geometry, parse_state, single_config,
                             two_point_config)
 from admlib.geometry import make_task, overlap_area, rect_task, rot2, tip_world
@@ -401,7 +402,8 @@ def test_jamming_diagram_vertices_are_whitneys(ar, theta):
     −f_x/f_y of the world cone-edge force f and ρ the contact point from the tip; at
     small θ they are Whitney's, to first order in θ."""
     mu = 0.3
-    task = rect_task(ar, mu=mu)
+    # the default y bound (24.5 W) would leave a 200 W peg below the rim at its highest start
+    task = rect_task(ar, mu=mu, bounds=Bounds(y_tip=(0.0, ar + 4.5)))
     for sigma in (-1, 1):
         th = sigma * theta
         d = _diagram(task, sigma, th, mu)

@@ -188,9 +188,10 @@ def expo(q, tw):
     w = tw[:, 2]
     small = np.abs(w) < 1e-6
     ws = np.where(small, 1.0, w)
-    w2 = w * w
+    wm = np.where(small, w, 0.0)            # the series only where it is used (no overflow)
+    w2 = wm * wm
     sw = np.where(small, 1.0 - w2 / 6.0 + w2 * w2 / 120.0, np.sin(w) / ws)
-    cw = np.where(small, w / 2.0 - w * w2 / 24.0, (1.0 - np.cos(w)) / ws)
+    cw = np.where(small, wm / 2.0 - wm * w2 / 24.0, (1.0 - np.cos(w)) / ws)
     dx = sw * tw[:, 0] - cw * tw[:, 1]
     dy = cw * tw[:, 0] + sw * tw[:, 1]
     c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
