@@ -25,7 +25,6 @@ import numpy as np
 
 from .geometry import Task, TaskError, rot2
 from .motion import contact_wrenches
-from .tolerances import PARALLEL
 
 __all__ = ["Contact", "parse_state", "single_config", "two_point_config", "ConfigSet",
            "USES", "contact_geometry", "edge_length"]
@@ -99,52 +98,38 @@ def edge_length(task: Task, c: Contact) -> float:
     return _pair(task, c)[4]
 
 
-def _line(task: Task, c: Contact, theta):
-    """The contact constraint as p = base + δ·dirn (world), vectorised over θ."""
-    theta = np.asarray(theta, float)
-    R = rot2(theta)
-    A, B, C, D, _ = _pair(task, c)
-    base = A - R @ C
-    dirn = -(R @ D) if c.kind == "VE" else np.broadcast_to(B, base.shape)
-    return base, dirn
-
-
 def single_config(task: Task, state_id: str, delta, theta) -> np.ndarray:
-    """The configuration q = (x, y, θ) of a single-point state at (δ, θ) (docs/theory.md §4).
+    """The configuration q = (x, y, θ) of a single-point state at (δ, θ) (docs/theory.md §4):
+    :func:`admlib.pair_geometry.single_pose`, the one formula (x, y) = A + δ·B − R(θ)·(C + δ·D)
+    that the contact states and run records use.
 
     >>> from admlib.geometry import rect_task
     >>> single_config(rect_task(6), "V4-E2", 0.0, 0.0).tolist()   # V2 at the left mouth
     [-0.050000000000000044, 0.0, 0.0]
     """
+    from .pair_geometry import pair_params, single_pose   # pair_geometry reads Contact from here
     (c,) = parse_state(task, state_id)
     delta, theta = np.broadcast_arrays(np.asarray(delta, float), np.asarray(theta, float))
-    base, dirn = _line(task, c, theta)
-    p = base + delta[..., None] * dirn
-    return np.concatenate([p, theta[..., None]], -1)
+    return single_pose(pair_params(task, [c]), np.zeros(delta.shape, int), delta, theta)
 
 
 def two_point_config(task: Task, state_id: str, theta):
-    """Configuration and δ values of a two-point state at θ (a 2×2 linear solve).
+    """Configuration and δ values of a two-point state at θ (a 2×2 linear solve,
+    :func:`admlib.pair_geometry.two_point_pose`).
 
     Returns ``(q, deltas)`` with shapes (..., 3) and (..., 2); rows where the two
     contact lines are parallel come back as NaN (no such configuration).
+
+    >>> from admlib.geometry import rect_task
+    >>> q, dl = two_point_config(rect_task(6), "V4-E2 E6-V4", [0.05])
+    >>> np.round(q, 6).tolist(), np.round(dl, 6).tolist()
+    ([[-0.24925, 3.994184, 0.05]], [[3.974161, 4.026672]])
+    >>> bool(np.isnan(two_point_config(rect_task(6), "E4-V3 E6-V4", [0.0])[0][0, 0]))  # parallel walls
+    True
     """
-    c1, c2 = parse_state(task, state_id)
+    from .pair_geometry import pair_params, two_point_pose
     theta = np.asarray(theta, float)
-    b1, d1 = _line(task, c1, theta)
-    b2, d2 = _line(task, c2, theta)
-    rhs = b2 - b1
-    # δ1·d1 − δ2·d2 = rhs
-    det = -d1[..., 0] * d2[..., 1] + d1[..., 1] * d2[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dl1 = (-rhs[..., 0] * d2[..., 1] + rhs[..., 1] * d2[..., 0]) / det
-        dl2 = (d1[..., 0] * rhs[..., 1] - d1[..., 1] * rhs[..., 0]) / det
-    bad = np.abs(det) < PARALLEL
-    dl1 = np.where(bad, np.nan, dl1)
-    dl2 = np.where(bad, np.nan, dl2)
-    p = b1 + dl1[..., None] * d1
-    q = np.concatenate([p, theta[..., None] + 0 * dl1[..., None]], -1)
-    return q, np.stack([dl1, dl2], -1)
+    return two_point_pose(pair_params(task, parse_state(task, state_id)), 0, 1, theta)
 
 
 def contact_geometry(task: Task, c: Contact, q):

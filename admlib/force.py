@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .mechanics import contact_products, denominator, friction_sign
 from .motion import resolve_coulomb, resolve_motion
 from .tolerances import TIE
 from .uniqueness import broadcast_contacts
@@ -51,16 +52,14 @@ def held_force_margin(A, wn, wt, t0_B, mu, *, phi_max: float) -> np.ndarray:
     φ = 0) gives +inf.  Units: those of A with a11 = 1.  Returns (C, K)."""
     phi_max = _check_bound(phi_max)
     A, wn, wt, _, t0, mu = broadcast_contacts(A, wn, wt, 1, t0_B, mu)
-    w1, v1, m = wn[:, 0], wt[:, 0], mu[:, 0]
-    n0 = np.einsum("ka,ka->k", w1, t0)
-    d0 = np.einsum("ka,ka->k", v1, t0)
-    Aw = np.einsum("cij,kj->cki", A, w1)                     # A·w_n (A symmetric)
-    G = np.einsum("cka,ka->ck", Aw, w1)                      # w_n·A·w_n
-    H = np.einsum("cka,ka->ck", Aw, v1)                      # w_n·A·w_t
-    s = np.where(d0 > 0, -1.0, 1.0)
-    g = G + m * s * H + n0 / phi_max
-    tie = (np.abs(d0) <= TIE) & (m > 0)
-    g = np.where(tie, np.minimum(g, G - m * s * H + n0 / phi_max), g)
+    w1, v1, m = wn[:, :1], wt[:, :1], mu[:, 0]
+    n0 = np.einsum("ka,ka->k", w1[:, 0], t0)
+    d0 = np.einsum("ka,ka->k", v1[:, 0], t0)
+    P = contact_products(A, w1, v1)                          # admlib.mechanics: G, H (C, K)
+    G, H = P.G[0][0], P.H[0][0]
+    s, tie = friction_sign(d0, m, TIE)
+    g = denominator(G, H, m * s) + n0 / phi_max              # w_n·A·(w_n + μ's·w_t) + n0/φ_max
+    g = np.where(tie, np.minimum(g, denominator(G, H, -m * s) + n0 / phi_max), g)
     return np.where(n0 >= 0, np.inf, g)
 
 

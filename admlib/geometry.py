@@ -114,10 +114,13 @@ class Task:
 
     @property
     def triangles(self) -> np.ndarray:
-        """The fixed part cut into triangles, for exact penetration tests."""
-        if "tri" not in self._cache:
-            self._cache["tri"] = triangulate(self.fixed)
-        return self._cache["tri"]
+        """The fixed part cut into triangles, for exact penetration tests; cached under
+        the fixed polygon itself (the only thing they depend on), since a task made by
+        ``dataclasses.replace`` shares its cache dict with the original."""
+        key = ("geometry.triangles", self.fixed.tobytes(), self.fixed.shape)
+        if key not in self._cache:
+            self._cache[key] = triangulate(self.fixed)
+        return self._cache[key]
 
     def with_mu(self, mu: float) -> "Task":
         return self.replace(mu=mu)

@@ -315,3 +315,20 @@ def test_parameters_of_a_thesis_task_describe_its_polygons():
     with pytest.raises(TaskError, match=r"aspect_ratio 22\.6 is too long for the bounds"):
         make_task("rect", 22.6)
     assert rect_task(30, bounds=Bounds(y_tip=40.0)).length == 30.0
+
+
+def test_triangles_follow_the_fixed_polygon_of_a_replaced_task():
+    """A task made by dataclasses.replace shares its cache dict with the original: its
+    triangles (and so its penetration depths) are keyed by the fixed polygon, so a wider
+    hole gets its own, as a fresh task does (the old key "tri" returned the original's)."""
+    import dataclasses
+    task = rect_task(6)
+    wide = rect_task(6, clearance=0.4)
+    q = np.array([[0.0, 0.0, 0.0], [0.15, 1.0, 0.0], [0.0, 2.0, 0.02]])
+    assert np.all(penetration_depth(task, q[1:]) > 0)          # fills the cache
+    shared = dataclasses.replace(task, fixed=wide.fixed)
+    assert shared._cache is task._cache
+    area = sum(abs(polygon_area(t)) for t in shared.triangles)
+    assert area == pytest.approx(abs(polygon_area(wide.fixed)), rel=1e-12)
+    np.testing.assert_array_equal(penetration_depth(shared, q), penetration_depth(wide, q))
+    assert np.all(penetration_depth(shared, q) <= 0)
