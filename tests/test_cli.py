@@ -367,7 +367,7 @@ def test_own_part_notebook_is_clean_and_runs(tmp_path):
     images = sum("image/png" in o.get("data", {}) for c in ran.cells if c.cell_type == "code"
                  for o in c.outputs)
     assert "Task(shape='pentagon'" in text and "13 states" in text
-    assert images == 3
+    assert images == 4 and "dampers" in text.lower()
     assert not any(o.output_type == "error" for c in ran.cells if c.cell_type == "code"
                    for o in c.outputs)
 
