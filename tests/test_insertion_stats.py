@@ -142,3 +142,21 @@ def test_task_table_has_wilson_intervals_and_times_from_contact(mc):
     assert (r["n"], r["assembled"], r["tfc_median"]) == (10, 6, 1.0)
     assert r["ci"] == S.wilson(6, 10)
     assert r["phi_p95"] == pytest.approx(np.percentile([j % 7 for j in range(10)], 95))
+
+
+def test_report_states_the_tables_numbers_and_no_tracker(mc):
+    from admlib.figures import insertion_report as R
+    p = R.paired_markdown(mc)
+    assert f"| rect AR 6 μ 0.3 | tool | 1 / 4 ({binomtest(1, 5).pvalue:.2g}) |" in p
+    assert "significantly fewer (p < 0.05) on 0, significantly more on 0, and neither on 1" in p
+    a = R.agreement_markdown(mc)
+    assert "Of 1 task × admittance × frame cells (5 shared starts), 0 meet the criterion" in a
+    assert ("| rect AR 6 μ 0.3 | velocity-selected | tool | 1/5 = 20.0 % | 20.0 % | 1 × "
+            "quasi-static assembled (slide), ambiguous / MuJoCo jammed: at rest on two contacts |") in a
+    s = R.success_markdown(mc, "tool")
+    lo, hi = S.wilson(6, 10)
+    assert f"6/10 = 60.0 % [{100 * lo:.1f} %, {100 * hi:.1f} %]" in s
+    j = R.jam_markdown(mc)
+    assert "| quasi-static | tool | velocity-selected | 10 | 4 |" in j
+    text = p + a + s + j + R.verdict_markdown(mc)
+    assert "issue" not in text.lower()

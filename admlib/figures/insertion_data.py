@@ -41,8 +41,8 @@ __all__ = ["SMOKE_AR", "SMOKE_STARTS", "SMOKE_MJ_STARTS", "MJ_STARTS", "PATH_AR"
            "excursions", "strip_starts", "rcc_sensitivity"]
 
 SMOKE_AR = (3.0, 6.0)        # AR of the smoke run cache (admlib.figures.SMOKE_AR)
-SMOKE_STARTS = 24            # quasi-static starts per smoke file
-SMOKE_MJ_STARTS = 6          # MuJoCo starts per smoke file (the first of the 24)
+SMOKE_STARTS = 12            # quasi-static starts per smoke file
+SMOKE_MJ_STARTS = 4          # MuJoCo starts per smoke file (the first of the 12)
 MJ_STARTS = 200              # MuJoCo starts per file of the full set
 PATH_AR, PATH_MU = 6.0, 0.3  # the task of the path strips and the animations
 NAMES = {"velocity": "velocity-selected", "friction": "friction-selected", "rcc": "RCC",
@@ -167,17 +167,20 @@ class MonteCarlo:
             self._paths[key] = p
         return self._paths[key]
 
-    def places(self, shape, ar, mu, kind, ks, frame="tool") -> list[str]:
-        """Where the quasi-static paths of starts ``ks`` stopped (re-simulated in one
-        batch): "on the flat top beyond the chamfer" (the peg's lowest vertex at the
-        top's height), "on the chamfer's outer corner" (the peg touches it), "on the
-        chamfer" (the tip above the mouth), "in the hole", or "before any contact"."""
+    def places(self, shape, ar, mu, kind, ks, frame="tool", engine="quasistatic") -> list[str]:
+        """Where the paths of starts ``ks`` stopped, from their recorded final poses:
+        "on the flat top beyond the chamfer" (the peg's lowest vertex at the top's
+        height), "on the chamfer's outer corner" (the peg touches it), "on the chamfer"
+        (the tip above the mouth), "in the hole", or "before any contact"."""
         from ..geometry import peg_world, tip_world
+        ks = np.asarray(ks, int)
         if not len(ks):
             return []
-        task, r = self._simulate(shape, ar, mu, kind, frame, ks)
+        c = self.cols(shape, ar, mu, kind, frame, engine)
+        task = self.specs[(shape, ar, mu, kind, frame, engine)].task()
+        qf = np.stack([c["x_final"], c["y_final"], c["theta_final"]], 1)[ks]
         top = task.fixed[:, 1].max()
-        pegs = peg_world(task, r.q_final)                         # (K, n, 2)
+        pegs = peg_world(task, qf)                                # (K, n, 2)
         low = pegs[..., 1].min(-1)
         b = task.chamfer_half_width
         edge = np.full(len(ks), np.inf)          # distance of the chamfer's outer corners to the peg
@@ -188,14 +191,15 @@ class MonteCarlo:
                         / np.einsum("kni,kni->kn", d, d), 0, 1)
             edge = np.minimum(edge, np.linalg.norm(a + u[..., None] * d - [cx, top], axis=-1).min(-1))
         out = []
-        for j in range(len(ks)):
-            if not np.isfinite(r.first_contact[j]) and r.outcome[j] != 1:
+        tol = 1e-4                               # the final poses are stored to 6 digits
+        for j, k in enumerate(ks):
+            if not np.isfinite(c["first_contact"][k]) and c["outcome"][k] != 1:
                 out.append("before any contact")
-            elif low[j] >= top - 1e-6:
+            elif low[j] >= top - tol:
                 out.append("on the flat top beyond the chamfer")
-            elif edge[j] < 1e-6:
+            elif edge[j] < tol:
                 out.append("on the chamfer's outer corner")
-            elif tip_world(task, r.q_final[j])[1] > 0:
+            elif tip_world(task, qf[j])[1] > 0:
                 out.append("on the chamfer")
             else:
                 out.append("in the hole")

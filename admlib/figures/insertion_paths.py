@@ -22,7 +22,7 @@ from .base import plt                       # the backend is chosen there, once
 from .insertion_data import NAMES, PATH_AR, PATH_MU, MonteCarlo, failures, strip_starts
 from .manifest import figure
 
-__all__ = ["COLOR", "SHAPE_NAME", "save_gif", "plot_paths", "animate", "plot_failures",
+__all__ = ["COLOR", "SHAPE_NAME", "notice", "save_gif", "plot_paths", "animate", "plot_failures",
            "plot_excursion_path"]
 
 COLOR = {"velocity": "tab:blue", "friction": "tab:orange", "rcc": "tab:green",
@@ -96,12 +96,22 @@ def _legend_states(ax, colors, used):
     ax.legend(fontsize=6, loc="lower left", ncol=2, framealpha=0.8)
 
 
+def notice(text: str):
+    """A small figure that says why there is nothing to draw (a set without the task)."""
+    fig, ax = plt.subplots(figsize=(6, 1.6))
+    ax.text(0.5, 0.5, text, ha="center", va="center")
+    ax.axis("off")
+    return fig
+
+
 def plot_paths(mc: MonteCarlo, shape: str, ar: float = PATH_AR, mu: float = PATH_MU,
                kinds=("velocity", "friction")):
     """Path strips: the same three starts (:func:`strip_starts`) under each kind, the
     peg drawn along its path from just before the first contact, states coloured."""
-    ks = strip_starts(mc, shape, ar, mu)
     kinds = [k for k in kinds if mc.has(shape, ar, mu, k)]
+    if not kinds:
+        return notice(f"no quasi-static tool-frame rollouts of {shape} AR {ar:g} μ {mu:g}")
+    ks = strip_starts(mc, shape, ar, mu)
     paths = [[mc.path(shape, ar, mu, k, j) for j in ks] for k in kinds]
     used = {s for row in paths for p in row for s in p["state"]}
     colors = _state_colors(sorted(used, key=lambda s: (s != "free", " " in s, s)))
@@ -128,8 +138,11 @@ def animate(mc: MonteCarlo, shape: str, ar: float = PATH_AR, mu: float = PATH_MU
     contact, the peg coloured by its state.  Returns (animation, figure of the last
     frame)."""
     from matplotlib.animation import FuncAnimation
-    k = strip_starts(mc, shape, ar, mu)[2]
     kinds = [x for x in kinds if mc.has(shape, ar, mu, x)]
+    if not kinds:
+        fig = notice(f"no quasi-static tool-frame rollouts of {shape} AR {ar:g} μ {mu:g}")
+        return FuncAnimation(fig, lambda n: [], frames=1), notice(fig.axes[0].texts[0].get_text())
+    k = strip_starts(mc, shape, ar, mu)[2]
     P = [mc.path(shape, ar, mu, x, k) for x in kinds]
     used = {s for p in P for s in p["state"]}
     colors = _state_colors(sorted(used, key=lambda s: (s != "free", " " in s, s)))
@@ -196,10 +209,7 @@ def plot_failures(mc: MonteCarlo, n: int = 4):
         if f not in pick:
             pick.append(f)
     if not pick:
-        fig, ax = plt.subplots(figsize=(6, 1.6))
-        ax.text(0.5, 0.5, "no path of a certified admittance failed", ha="center", va="center")
-        ax.axis("off")
-        return fig
+        return notice("no path of a certified admittance failed")
     paths = [mc.path(*f["task"], f["kind"], f["start"]) for f in pick]
     used = {s for p in paths for s in p["state"]}
     colors = _state_colors(sorted(used, key=lambda s: (s != "free", " " in s, s)))
@@ -246,10 +256,7 @@ def plot_excursion_path(mc: MonteCarlo, kind: str = "velocity"):
                     best = (key, t, j)
                 break
     if best is None:
-        fig, ax = plt.subplots(figsize=(6, 1.6))
-        ax.text(0.5, 0.5, f"no {NAMES[kind]} path left the bounds", ha="center", va="center")
-        ax.axis("off")
-        return fig
+        return notice(f"no {NAMES[kind]} path left the bounds")
     _, t, j = best
     p = mc.path(*t, kind, j)
     colors = _state_colors(sorted(set(p["state"]), key=lambda s: (s != "free", " " in s, s)))

@@ -204,6 +204,8 @@ def plot_paired(mc: MonteCarlo, engine: str = "quasistatic"):
                 if t in cell and cell[t]["p"] < 0.05:
                     ax.text(max(b[n], 0) + 0.5, n, "*", va="center", fontsize=7)
             ax.axvline(0, color="k", lw=0.6)
+            lim = 1.2 * max(1, np.abs(a).max(initial=0), b.max(initial=0))
+            ax.set_xlim(-lim, lim)
             ax.set_title(f"vs {NAMES[k]}, {f} frame", fontsize=8)
             ax.tick_params(labelsize=6)
             if i == len(mc.frames) - 1:
@@ -225,20 +227,21 @@ def plot_agreement(mc: MonteCarlo):
     for g in G:
         M[tasks.index(g["task"]), cols.index((g["kind"], g["frame"]))] = 100 * g["differ_outcome"] / g["n"]
     fig, ax = plt.subplots(figsize=(1.0 * len(cols) + 2.2, 0.3 * len(tasks) + 1.6))
-    im = ax.imshow(np.nan_to_num(M, nan=0.0), cmap="Reds", vmin=0, vmax=max(10.0, np.nanmax(M)
-                                                                          if G else 10.0),
-                   aspect="auto")
+    top = max(10.0, float(np.nanmax(M)) if G else 10.0)
+    cmap = plt.get_cmap("Reds").with_extremes(bad="0.92")
+    im = ax.imshow(np.ma.masked_invalid(M), cmap=cmap, vmin=0, vmax=top, aspect="auto")
     for (r, c), v in np.ndenumerate(M):
         if np.isfinite(v):
-            ax.text(c, r, f"{v:.0f}", ha="center", va="center", fontsize=6)
+            ax.text(c, r, f"{v:.0f}", ha="center", va="center", fontsize=6,
+                    color="white" if v > top / 2 else "black")
             if v > 2.0:
                 ax.add_patch(plt.Rectangle((c - 0.5, r - 0.5), 1, 1, fill=False, lw=1.0, ec="k"))
         else:
-            ax.text(c, r, "–", ha="center", va="center", fontsize=6, color="0.5")
+            ax.text(c, r, "not run", ha="center", va="center", fontsize=5, color="0.4")
     ax.set_xticks(range(len(cols)), [f"{NAMES[k]}\n{f}" for k, f in cols], fontsize=6)
     ax.set_yticks(range(len(tasks)), [f"{t[0]} AR {t[1]:g} μ {t[2]:g}" for t in tasks], fontsize=6)
     ax.grid(False)
-    fig.colorbar(im, ax=ax, label="shared starts ending differently [%]", shrink=0.8)
+    fig.colorbar(im, ax=ax, label="ending differently [%]", shrink=0.8)
     fig.tight_layout()
     return fig
 
@@ -254,14 +257,14 @@ def plot_outcomes(mc: MonteCarlo):
         counts.append({v: int(np.sum(c == v)) / len(c) for v in set(c)})
     names = sorted({v for c in counts for v in c}, key=lambda v: (v != "assembled", v))
     cmap = plt.get_cmap("tab10")
-    fig, ax = plt.subplots(figsize=(10, 3.8))
+    fig, ax = plt.subplots(figsize=(10, 4.6))
     x = np.arange(len(groups))
     bottom = np.zeros(len(groups))
     for n, v in enumerate(names):
         h = np.array([100 * c.get(v, 0.0) for c in counts])
         ax.bar(x, h, 0.75, bottom=bottom, color="0.85" if v == "assembled" else cmap(n % 10), label=v)
         bottom += h
-    ax.set_xticks(x, [f"{NAMES[k]}\n{f}, {ENGINE_NAMES[e]}" for e, f, k in groups], fontsize=5,
+    ax.set_xticks(x, [f"{NAMES[k]}, {f}, {ENGINE_NAMES[e]}" for e, f, k in groups], fontsize=6,
                   rotation=90)
     ax.set_ylabel("paths [%]")
     ax.set_ylim(0, 100)

@@ -37,6 +37,10 @@ def _pct(v, d=1):
     return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:.{d}f} %"
 
 
+def _cap(s):
+    return s[:1].upper() + s[1:]
+
+
 def _task(t):
     return f"{t[0]} AR {t[1]:g} μ {t[2]:g}"
 
@@ -61,7 +65,7 @@ def setting_markdown(mc: MonteCarlo) -> str:
              f"starts per file, {wall[e] / 60:.1f} CPU minutes)" for e in mc.engines]
     return (f"{len(mc)} rollout files: {len(mc.tasks())} tasks × {len(mc.kinds)} admittances "
             f"({', '.join(NAMES[k] for k in mc.kinds)}) × {len(mc.frames)} nominal frames "
-            f"({', '.join(mc.frames)}) × {len(mc.engines)} engines; " + "; ".join(parts) + ". "
+            f"({', '.join(mc.frames)}) × {len(mc.engines)} engine{'s' if len(mc.engines) > 1 else ''}; " + "; ".join(parts) + ". "
             f"Starts: protocol `{s['protocol']}`, the peg's lowest point {s.get('gap', 0):g} W "
             f"above the fixed part, x_T and θ uniform over the bounds, seed {s['seed']}; every "
             f"file of a task holds the first n of the same starts (checked by digest), so every "
@@ -131,7 +135,7 @@ def paired_markdown(mc: MonteCarlo, engine: str = "quasistatic") -> str:
         lose = [r for r in rs if r["p"] < ALPHA and r["only_b"] > r["only_a"]]
         win = [r for r in rs if r["p"] < ALPHA and r["only_a"] > r["only_b"]]
         item = (f"- Against the {NAMES[k]} A, over {len(rs)} task × frame cells of "
-                f"{rs[0]['n']:,} paired starts or fewer: the velocity-selected A assembles "
+                f"{max(r['n'] for r in rs):,} paired starts at most: the velocity-selected A assembles "
                 f"significantly fewer (p < {ALPHA:g}) on {len(lose)}, significantly more on "
                 f"{len(win)}, and neither on {len(rs) - len(lose) - len(win)}.")
         if lose:
@@ -140,7 +144,7 @@ def paired_markdown(mc: MonteCarlo, engine: str = "quasistatic") -> str:
                 f"{_task(r['task'])} {r['frame']} ({r['only_b']} starts only the {NAMES[k]} A "
                 f"assembles, {r['only_a']} the other way)" for r in worst) + "."
         txt.append(item)
-    return ("\n".join(lines) + f"\n\n{ENGINE_NAMES[engine]}, p: two-sided exact McNemar.\n\n"
+    return ("\n".join(lines) + f"\n\n{_cap(ENGINE_NAMES[engine])}; p: two-sided exact McNemar.\n\n"
             + "\n".join(txt) + "\n")
 
 
@@ -230,7 +234,7 @@ def force_markdown(mc: MonteCarlo, engine: str = "quasistatic") -> str:
             if med:
                 k = min(med, key=med.get)
                 low.append(f"at μ {mu:g} in the {f} frame the {NAMES[k]} A ({med[k]:.3g})")
-    return ("\n".join(lines) + f"\n\n{ENGINE_NAMES[engine]}. The lowest median peak force: "
+    return ("\n".join(lines) + f"\n\n{_cap(ENGINE_NAMES[engine])}. The lowest median peak force: "
             + "; ".join(low) + ".\n")
 
 
@@ -330,7 +334,7 @@ def verdict_markdown(mc: MonteCarlo) -> str:
             per.append(f"{f} frame: " + ", ".join(
                 f"{NAMES[k]} {_pct(sum(r['assembled'] for r in v) / sum(r['n'] for r in v))}"
                 for k, v in rs.items() if v))
-        out.append(f"- **Does the peg go in? ({ENGINE_NAMES[e]}, pooled over the tasks)** "
+        out.append(f"- **Does the peg go in? ({ENGINE_NAMES[e]}, assembled of all its paths)** "
                    + "; ".join(per) + ".")
     P = [r for r in paired_table(mc) if r["engine"] == "quasistatic"]
     if P:
