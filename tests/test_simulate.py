@@ -764,35 +764,41 @@ def test_nominal_frame_is_checked():
         simulate(rect_task(6.0), np.eye(3), [[0.0, 9.0, 0.0]], nominal_frame="base")
 
 
-@pytest.mark.slow
 def test_no_failure_comes_from_the_start_protocol_on_the_18_tasks():
     """Gap starts on rect, tri, stake × AR 2, 6, 12 × μ 0.3, 0.7, under every admittance
-    and in both frames: no path stops in free flight, and no failed path had its first
-    contact outside the misalignment bounds; in the world frame the first contact
-    keeps the start's x_T and θ."""
+    and in both frames: every path reaches a first contact (none stops in free flight)
+    and every first contact lies inside the misalignment bounds, so no failure can come
+    from the protocol; in the world frame the first contact keeps the start's x_T and θ.
+    The paths are cut 60 steps in (the first contact comes within a few free steps of
+    0.2 W): what follows the first contact is the admittance's, not the protocol's.
+    Free flight is t = t0 whatever A, so the first contact is the same under every
+    admittance: checked for the identity and the nearly singular friction-selected A."""
     from admlib.geometry import bound_violation
     from admlib.simulate.starts import draw_starts
-    bad = []
+    bad, n = [], 0
     for shape in ("rect", "tri", "stake"):
         for ar in (2.0, 6.0, 12.0):
             for mu in (0.3, 0.7):
                 task = make_task(shape, ar, mu)
-                q = draw_starts(task, 4, np.random.default_rng([3, int(ar), int(10 * mu)]))
-                for kind in ("velocity", "friction", "rcc", "identity"):
-                    A = admittance(task, kind)
-                    for frame in ("tool", "world"):
-                        r = simulate(task, A, q, nominal_frame=frame)
-                        fail = r.outcome != 0
+                q = draw_starts(task, 8, np.random.default_rng([3, int(ar), int(10 * mu)]))
+                for frame in ("tool", "world"):
+                    first = {}
+                    for kind in ("identity", "friction"):
+                        r = simulate(task, admittance(task, kind), q, nominal_frame=frame,
+                                     max_steps=60)
+                        first[kind] = r.q_first
                         touched = np.isfinite(r.first_contact)
-                        out = np.zeros(len(q), bool)
+                        out = np.ones(len(q), bool)
                         out[touched] = bound_violation(task, r.q_first[touched]) > 1e-9
-                        for k in np.nonzero(fail & (~touched | out))[0]:
+                        for k in np.nonzero(out)[0]:
                             bad.append((shape, ar, mu, kind, frame, q[k].tolist(), r.outcomes[k]))
+                        n += len(q)
                         if frame == "world":
                             T0, T1 = tip_world(task, q[touched]), tip_world(task, r.q_first[touched])
                             assert np.allclose(T0[:, 0], T1[:, 0], atol=1e-9)
                             assert np.allclose(q[touched, 2], r.q_first[touched, 2], atol=1e-12)
-    assert not bad, bad
+                    np.testing.assert_allclose(first["identity"], first["friction"], atol=1e-12)
+    assert n == 18 * 2 * 2 * 8 and not bad, bad
 
 
 # ----------------------------------------------------------------------------
