@@ -17,10 +17,11 @@ import numpy as np
 __all__ = [
     "AdmittanceError", "wrench", "point_velocity", "twist_at", "wrench_at", "twist_to_world",
     "twist_to_body", "admittance_from_params", "params_from_admittance", "compliance_center",
-    "is_positive_definite", "check_admittance", "N_PARAMS",
+    "is_positive_definite", "check_admittance", "N_PARAMS", "NOMINAL_FRAMES", "nominal_twist",
 ]
 
 N_PARAMS = 5
+NOMINAL_FRAMES = ("tool", "world")      # the approach frames of the nominal twist t0
 
 
 class AdmittanceError(ValueError):
@@ -101,6 +102,35 @@ def twist_to_world(t, theta):
 def twist_to_body(t, theta):
     """Inverse of :func:`twist_to_world`."""
     return twist_to_world(t, -np.asarray(theta, float))
+
+
+def nominal_twist(theta, frame: str, t0=(0.0, -1.0, 0.0)) -> np.ndarray:
+    """The nominal twist t0_B (..., 3), body frame at the body origin, of poses at angle
+    ``theta`` (...) for an approach ``frame`` (docs/theory.md §1, §17.1), written once for
+    the analysis (:func:`admlib.uniqueness.nominal_twists`), the simulator
+    (``Stepper.nominal``) and the MuJoCo model (``nominal_twist_body``).
+
+    ``tool``: the robot drives the peg along its own axis, t0_B = ``t0`` at every θ.
+    ``world``: ``t0``'s linear part is taken in world axes, t0_W = ``t0`` (for the default,
+    straight down at unit speed without turning), so t0_B = (R(θ)ᵀ·(v0x, v0y), ω0).
+
+    >>> nominal_twist([0.0, np.pi / 2], "world").round(12).tolist()
+    [[0.0, -1.0, 0.0], [-1.0, -0.0, 0.0]]
+    >>> nominal_twist(0.3, "tool").tolist()
+    [0.0, -1.0, 0.0]
+    >>> nominal_twist(0.0, "robot")
+    Traceback (most recent call last):
+    ...
+    ValueError: nominal frame must be one of ('tool', 'world'), got 'robot'
+    """
+    if frame not in NOMINAL_FRAMES:
+        raise ValueError(f"nominal frame must be one of {NOMINAL_FRAMES}, got {frame!r}")
+    theta = np.asarray(theta, float)
+    v = np.asarray(t0, float)
+    if frame == "tool":
+        return np.broadcast_to(v, theta.shape + (3,)).copy()
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([c * v[0] + s * v[1], -s * v[0] + c * v[1], np.full(theta.shape, v[2])], -1)
 
 
 # ----------------------------------------------------------------------------

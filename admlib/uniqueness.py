@@ -32,13 +32,13 @@ from itertools import combinations
 
 import numpy as np
 
-from .geometry import rot2
+from .screws import NOMINAL_FRAMES as FRAMES
+from .screws import nominal_twist
 from .tolerances import PARALLEL
 
 __all__ = ["FRAMES", "nominal_twists", "broadcast_contacts", "applied_wrench", "cone_generators", "cone_distance",
            "rest_margin", "pivot_margin", "uniqueness_margins"]
 
-FRAMES = ("tool", "world")
 # Cone generators are parallel (no facet, no pair projection: a duplicated generator at
 # μ' = 0) or coplanar (no triple) when their normalised cross product or determinant is
 # below tolerances.PARALLEL; a generator within PARALLEL of a plane is on it.
@@ -50,7 +50,8 @@ def nominal_twists(q, frame: str, t0_tool=(0.0, -1.0, 0.0)) -> np.ndarray:
 
     ``tool``: the robot drives the peg along its own axis, t0_B = ``t0_tool`` for every
     q.  ``world``: the robot moves straight down in the world at unit speed without
-    turning, t0_W = (0, −1, 0), so t0_B = (R(θ)ᵀ(0, −1), 0).
+    turning, t0_W = (0, −1, 0), so t0_B = (R(θ)ᵀ(0, −1), 0) (for another ``t0_tool``, its
+    linear part in world axes).  The formula: :func:`admlib.screws.nominal_twist`.
 
     >>> nominal_twists([[0.0, 1.0, np.pi / 2]], "world").round(12).tolist()
     [[-1.0, -0.0, 0.0]]
@@ -61,14 +62,8 @@ def nominal_twists(q, frame: str, t0_tool=(0.0, -1.0, 0.0)) -> np.ndarray:
     ...
     ValueError: nominal frame must be one of ('tool', 'world'), got 'robot'
     """
-    if frame not in FRAMES:
-        raise ValueError(f"nominal frame must be one of {FRAMES}, got {frame!r}")
     q = np.atleast_2d(np.asarray(q, float))
-    if frame == "tool":
-        return np.broadcast_to(np.asarray(t0_tool, float), (len(q), 3)).copy()
-    R = rot2(q[:, 2])                                           # (K, 2, 2)
-    v = np.einsum("kji,j->ki", R, np.array([0.0, -1.0]))        # R(θ)ᵀ(0, −1)
-    return np.concatenate([v, np.zeros((len(q), 1))], -1)
+    return nominal_twist(q[:, 2], frame, t0_tool)
 
 
 def _t0_rows(t0_B, K):

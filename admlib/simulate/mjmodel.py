@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import Task, polygon_area, triangulate
+from ..screws import NOMINAL_FRAMES, nominal_twist
 
 __all__ = ["MjSettings", "NOMINAL_FRAMES", "SLOTS", "SLOT_WIDTH", "convex_pieces", "build_mjcf",
            "nominal_twist_body"]
 
-NOMINAL_FRAMES = ("tool", "world")
 _COLLINEAR = 1e-12      # |cross| below which three vertices count as collinear (W²)
 SLOTS = 2              # contacts reported per convex piece (a convex pair has one patch)
 SLOT_WIDTH = 8                 # sensor values per slot: found, force (3), dist, linvel (3)
@@ -184,15 +184,13 @@ def build_mjcf(task: Task, A, mu: float, st: MjSettings) -> str:
 def nominal_twist_body(theta: float, frame: str) -> tuple[float, float, float]:
     """t0_B, the nominal twist in the body frame at the body origin: ``tool`` (the
     thesis, docs/theory.md §1) (0, −1, 0); ``world`` (a Cartesian move straight down,
-    t0_W = (0, −1, 0)) R(θ)ᵀ·(0, −1) with ω = 0.
+    t0_W = (0, −1, 0)) R(θ)ᵀ·(0, −1) with ω = 0: :func:`admlib.screws.nominal_twist`.
 
     >>> nominal_twist_body(0.3, "tool")
     (0.0, -1.0, 0.0)
     >>> [round(v, 6) for v in nominal_twist_body(math.pi / 2, "world")]
     [-1.0, -0.0, 0.0]
     """
-    if frame == "tool":
-        return (0.0, -1.0, 0.0)
-    if frame == "world":
-        return (-math.sin(theta), -math.cos(theta), 0.0)
-    raise ValueError(f"nominal_frame must be one of {', '.join(NOMINAL_FRAMES)}, got {frame!r}")
+    if frame not in NOMINAL_FRAMES:
+        raise ValueError(f"nominal_frame must be one of {', '.join(NOMINAL_FRAMES)}, got {frame!r}")
+    return tuple(float(v) for v in nominal_twist(float(theta), frame))     # admlib.screws

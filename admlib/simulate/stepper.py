@@ -30,13 +30,14 @@ import numpy as np
 from ..geometry import Task, tip_world
 from ..mechanics import contact_products, cramer, held_solution
 from ..motion import contact_wrenches
+from ..screws import NOMINAL_FRAMES, nominal_twist
 from ..tolerances import TOUCH      # a pair touches when |g| ≤ TOUCH with its foot on the edge
 from .pairs import Pairs, expo, task_pairs
 
 __all__ = ["Stepper", "FRAMES", "TOUCH", "TRIG", "EPS", "NS", "SLIDE", "STICK",
            "BRANCHES"]
 
-FRAMES = ("tool", "world")
+FRAMES = NOMINAL_FRAMES
 TRIG = 1e-11        # an event function has crossed when it falls this far below its level
 EPS = 1e-6          # trial motion at an event (penetration and branch hysteresis)
 NS = 4              # event columns per held slot: δ, L − δ, φ, friction margin
@@ -76,12 +77,7 @@ class Stepper:
         """t0 in the body frame per pose (K, 3): ``tool``, the task's t0 as it is (a move
         along the peg's axis); ``world``, its linear part taken in world axes,
         t0_B = (R(θ)ᵀ·v0, ω0), so that (0, −1, 0) is a Cartesian move straight down."""
-        K = len(q)
-        if self.frame == "tool":
-            return np.broadcast_to(self.t0, (K, 3)).copy()
-        c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
-        v = self.t0
-        return np.stack([c * v[0] + s * v[1], -s * v[0] + c * v[1], np.full(K, v[2])], 1)
+        return nominal_twist(q[:, 2], self.frame, self.t0)        # admlib.screws
 
     def wrenches(self, q, held):
         """Normal and tangent wrenches (K, 2, 3) of the held slots (slot −1: pair 0)."""
