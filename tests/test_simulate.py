@@ -900,7 +900,6 @@ def test_events_without_progress_are_gone_for_the_soft_rcc():
         assert res.jam_causes()["no_progress"] == 0, res.reason
 
 
-@pytest.mark.slow
 def test_a_realistic_rcc_assembles_rect_ar6():
     """The RCC with ATI 9115-001-A's stiffness ratio (ρ = 78 at W = 20 mm), the centre at
     the tip, assembles rect AR 6 μ 0.3 from at least 99 % of 200 gap starts (tool frame);
