@@ -40,7 +40,7 @@ def _ar_axis(ax, mc):
 def plot_success(mc: MonteCarlo, mu: float):
     """Assembled share against AR: a row per nominal frame, a panel per shape, a line per
     admittance (solid: quasi-static, dotted with squares: MuJoCo), bars 95 % Wilson."""
-    fig, axes = plt.subplots(len(mc.frames), len(mc.shapes), figsize=(10, 3.0 * len(mc.frames)),
+    fig, axes = plt.subplots(len(mc.frames), len(mc.shapes), figsize=(10, 3.0 * len(mc.frames) + 0.6),
                              sharey=True, squeeze=False)
     nk, ne = len(mc.kinds), len(mc.engines)
     for i, f in enumerate(mc.frames):
@@ -65,8 +65,9 @@ def plot_success(mc: MonteCarlo, mu: float):
                 ax.set_xlabel("aspect ratio L/W")
         axes[i, 0].set_ylabel("assembled [% of starts]")
     axes[0, 0].set_ylim(-3, 103)
-    axes[0, -1].legend(fontsize=5.5, loc="lower right", ncol=2)
-    fig.tight_layout()
+    h, lab = axes[0, 0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="lower center", ncol=5, fontsize=6, frameon=False)
+    fig.tight_layout(rect=(0, 0.09, 1, 1))
     return fig
 
 

@@ -348,9 +348,12 @@ def verdict_markdown(mc: MonteCarlo) -> str:
     G = agreement_table(mc)
     if G:
         big = [g for g in G if g["differ_outcome"] > AGREE * g["n"]]
-        out.append(f"- **Do the engines agree?** {len(G) - len(big)} of {len(G)} cells have at "
-                   f"most {_pct(AGREE, 0)} of their shared starts ending differently; "
-                   f"{len(big)} have more (listed above with their causes).")
+        big_a = [g for g in G if g["differ_assembled"] > AGREE * g["n"]]
+        out.append(f"- **Do the engines agree?** {len(G) - len(big)} of {len(G)} task × admittance "
+                   f"× frame cells have at most {_pct(AGREE, 0)} of their shared starts ending "
+                   f"with another outcome; {len(big)} have more (listed above with their causes). "
+                   f"Counting only assembled or not, {len(G) - len(big_a)} are within "
+                   f"{_pct(AGREE, 0)} and {len(big_a)} are not.")
     J = [r for r in jam_table(mc) if r["engine"] == "quasistatic"]
     np_ = sum(r["no_progress"] for r in J)
     out.append(f"- **Jams** (quasi-static): {sum(r['jammed'] for r in J):,} of "
