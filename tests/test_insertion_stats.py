@@ -117,6 +117,7 @@ def test_paired_table_counts_starts_one_admittance_alone_assembles(mc):
 def test_agreement_compares_the_shared_starts_and_names_the_cause(mc):
     (g,) = S.agreement_table(mc)
     assert (g["n"], g["differ_outcome"], g["differ_assembled"], g["ambiguous_differ"]) == (5, 1, 1, 1)
+    assert g["differ_class"] == 1
     assert g["causes"] == {("assembled (slide), ambiguous", "jammed: at rest on two contacts"): 1}
 
 
@@ -160,3 +161,15 @@ def test_report_states_the_tables_numbers_and_no_tracker(mc):
     assert "| quasi-static | tool | velocity-selected | 10 | 4 |" in j
     text = p + a + s + j + R.verdict_markdown(mc)
     assert "issue" not in text.lower()
+
+
+def test_a_jam_with_another_cause_differs_in_class_not_in_outcome():
+    """Both engines jam start 0, the quasi-static one at rest on two contacts, MuJoCo on a
+    sticking pivot: the outcome agrees, the outcome class does not."""
+    rest = JAM_CAUSES["rest"]
+    qs = _doc(_spec("velocity", n=4), [1, 0, 0, 0], [rest, "", "", ""])
+    mj = _doc(_spec("velocity", "mujoco", 4), [1, 0, 0, 0],
+              ["one contact sticking (pivot)", "", "", ""])
+    mc = MonteCarlo([(_spec("velocity", n=4), qs), (_spec("velocity", "mujoco", 4), mj)], "/x")
+    (g,) = S.agreement_table(mc)
+    assert (g["differ_outcome"], g["differ_assembled"], g["differ_class"]) == (0, 0, 1)

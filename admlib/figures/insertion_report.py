@@ -164,13 +164,17 @@ def agreement_markdown(mc: MonteCarlo) -> str:
     big = [g for g in G if g["differ_outcome"] > AGREE * g["n"]]
     share = np.array([g["differ_outcome"] / g["n"] for g in G])
     sa = np.array([g["differ_assembled"] / g["n"] for g in G])
+    sc = np.array([g["differ_class"] / g["n"] for g in G])
     n_sh = sum(g["n"] for g in G)
     head = (f"Of {len(G)} task × admittance × frame cells ({n_sh:,} shared starts), "
             f"{len(G) - len(big)} meet the criterion (at most {_pct(AGREE, 0)} of the shared "
             f"starts end with another outcome) and {len(big)} do not. The share that ends "
             f"differently has median {_pct(np.median(share))} and maximum {_pct(share.max())} "
             f"over the cells; counting only assembled or not, median {_pct(np.median(sa))}, "
-            f"maximum {_pct(sa.max())}. Over all cells, {sum(g['differ_outcome'] for g in G):,} "
+            f"maximum {_pct(sa.max())}; counting a jam's cause as well, median "
+            f"{_pct(np.median(sc))}, maximum {_pct(sc.max())}, and "
+            f"{sum(g['differ_class'] > AGREE * g['n'] for g in G)} cells above "
+            f"{_pct(AGREE, 0)}. Over all cells, {sum(g['differ_outcome'] for g in G):,} "
             f"starts end differently, {sum(g['ambiguous_differ'] for g in G):,} of them after an "
             f"ambiguous quasi-static event.\n")
     if not big:

@@ -173,8 +173,9 @@ def _qs_words(c, j) -> str:
 
 def agreement(mc, shape, ar, mu, kind, frame) -> dict | None:
     """The two engines on the starts they share (the MuJoCo file's n, the first of the
-    quasi-static file's): ``n``, ``differ_assembled`` (one assembles, the other not)
-    and ``differ_outcome`` (another outcome of :data:`OUTCOMES`), as counts, and
+    quasi-static file's): ``n``, ``differ_assembled`` (one assembles, the other not),
+    ``differ_outcome`` (another outcome of :data:`OUTCOMES`) and ``differ_class``
+    (another :func:`outcome_class`: a jam's cause counts), as counts, and
     ``causes``: {(quasi-static words, MuJoCo words): count} over the starts whose
     outcome differs.  None if either file is missing."""
     if not (mc.has(shape, ar, mu, kind, frame) and mc.has(shape, ar, mu, kind, frame, "mujoco")):
@@ -188,9 +189,10 @@ def agreement(mc, shape, ar, mu, kind, frame) -> dict | None:
     for j in np.nonzero(oq != om)[0]:
         key = (_qs_words(c, j), outcome_class(om[j], m["reason_text"][j]))
         causes[key] = causes.get(key, 0) + 1
+    cq, cm = classes(c)[:n], classes(m)[:n]
     return {"task": (shape, ar, mu), "kind": kind, "frame": frame, "n": n,
             "differ_assembled": int(np.sum((oq == 0) != (om == 0))),
-            "differ_outcome": int(np.sum(oq != om)),
+            "differ_outcome": int(np.sum(oq != om)), "differ_class": int(np.sum(cq != cm)),
             "ambiguous_differ": int(np.sum((oq != om) & (c["ambiguous"][:n] > 0))),
             "causes": dict(sorted(causes.items(), key=lambda kv: (-kv[1], kv[0])))}
 
