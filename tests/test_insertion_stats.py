@@ -173,3 +173,14 @@ def test_a_jam_with_another_cause_differs_in_class_not_in_outcome():
     mc = MonteCarlo([(_spec("velocity", n=4), qs), (_spec("velocity", "mujoco", 4), mj)], "/x")
     (g,) = S.agreement_table(mc)
     assert (g["differ_outcome"], g["differ_assembled"], g["differ_class"]) == (0, 0, 1)
+
+
+def test_every_jam_without_progress_is_listed_with_its_state():
+    from admlib.figures import insertion_report as R
+    stuck = JAM_CAUSES["no_progress"]
+    d = _doc(_spec("friction", n=4), [0, 1, 0, 1], ["", stuck, "", JAM_CAUSES["rest"]])
+    mc = MonteCarlo([(_spec("friction", n=4), d)], "/x")
+    (x,) = R.no_progress(mc)
+    assert (x["kind"], x["frame"], x["start"], x["last_state"]) == ("friction", "tool", 1, "free")
+    md = R.jam_markdown(mc)
+    assert "Every jam by events without progress (1): rect AR 6 μ 0.3 friction-selected tool start 1" in md

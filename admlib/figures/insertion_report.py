@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ..simulate.admittances import RCC_DEVICE, RCC_WIDTH_MM, rcc_ratio
-from ..simulate.core import OUTCOMES
+from ..simulate.core import JAM_CAUSES, OUTCOMES
 from .insertion_data import (ENGINE_NAMES, FRAME_NAMES, NAMES, PATH_AR, PATH_MU, SMOKE_AR,
                              SMOKE_STARTS, MonteCarlo, excursions, failures, load,
                              rcc_sensitivity, strip_starts)
@@ -22,7 +22,7 @@ from .insertion_stats import (CAUSES, agreement_table, jam_table, paired_table, 
 __all__ = ["SMOKE_AR", "SMOKE_STARTS", "PATH_AR", "PATH_MU", "NAMES", "MonteCarlo", "load",
            "failures", "excursions", "strip_starts", "rcc_sensitivity", "AGREE", "ALPHA",
            "setting_markdown", "success_markdown", "paired_markdown", "agreement_markdown",
-           "jam_markdown", "force_markdown", "failures_markdown", "excursions_markdown",
+           "jam_markdown", "no_progress", "force_markdown", "failures_markdown", "excursions_markdown",
            "rcc_markdown", "tuned_markdown", "verdict_markdown"]
 
 AGREE = 0.02        # the engines agree on a cell when ≤ 2 % of its shared starts end differently
@@ -213,12 +213,36 @@ def jam_markdown(mc: MonteCarlo) -> str:
            + ", ".join(f"{sum(r[c] for r in qs):,} {CAUSES[c]}" for c in CAUSES if c != "one_rest")
            + f"; {sum(r['ambiguous'] for r in qs):,} of {sum(r['n'] for r in qs):,} paths met an "
            "event where the Coulomb problem had several answers and took the pessimistic one.")
+    stuck = no_progress(mc)
+    if stuck:
+        txt += (f" Every jam by events without progress ({len(stuck)}): " + "; ".join(
+            f"{_task(x['task'])} {NAMES[x['kind']]} {x['frame']} start {x['start']} (last state "
+            f"{x['last_state']}, branch {x['branch'] or '—'}, {x['events']} events"
+            f"{', ambiguous' if x['ambiguous'] else ''})" for x in stuck) + ".")
     return "\n".join(lines) + txt + "\n"
+
+
+def no_progress(mc: MonteCarlo) -> list[dict]:
+    """Every quasi-static path jammed by events without progress (a defect of the event
+    logic): task, kind, frame, start, last state, final branch, events, ambiguous."""
+    out = []
+    for k in sorted(mc.docs, key=lambda k: (mc.tasks().index(k[:3]), mc.kinds.index(k[3]), k[4])):
+        if k[5] != "quasistatic":
+            continue
+        c = mc.cols(*k[:4], frame=k[4])
+        bad = (c["outcome"] == OUTCOMES.index("jammed")) & (c["reason_text"] == JAM_CAUSES["no_progress"])
+        for j in np.nonzero(bad)[0]:
+            out.append({"task": k[:3], "kind": k[3], "frame": k[4], "start": int(j),
+                        "last_state": c["last_state_text"][j], "branch": c["branch_text"][j],
+                        "events": int(c["events"][j]), "ambiguous": bool(c["ambiguous"][j])})
+    return out
 
 
 def force_markdown(mc: MonteCarlo, engine: str = "quasistatic") -> str:
     """The per-path peak contact force φ per admittance and frame, pooled over the
     tasks of each μ: median / p95 / max; the lowest median named."""
+    if engine not in mc.engines:
+        return f"No {ENGINE_NAMES[engine]} rollouts in this set.\n"
     lines = ["| μ | frame | " + " | ".join(f"{NAMES[k]} median / p95 / max" for k in mc.kinds) + " |",
              "|" + " --- |" * (len(mc.kinds) + 2)]
     low = []
@@ -254,9 +278,9 @@ def failures_markdown(mc: MonteCarlo) -> str:
         n = sum(mc.row(*t, k)["starts"] for t in cert[k])
         f = [x for x in F if x["kind"] == k]
         inb = [x for x in f if not x["left"]]
-        lines.append(f"- {NAMES[k]}: {len(f)} of {n} paths failed "
+        lines.append(f"- {NAMES[k]}: {len(f):,} of {n:,} paths failed "
                      f"({_pct(len(f) / n) if n else '—'}); inside the bounds all the way: "
-                     f"{len(inb)}; after leaving them: {len(f) - len(inb)}.")
+                     f"{len(inb):,}; after leaving them: {len(f) - len(inb):,}.")
         why: dict = {}
         for x in f:
             key = (x["outcome"], x["reason"] or "—", x["left"], x["place"])
