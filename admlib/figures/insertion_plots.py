@@ -202,8 +202,10 @@ def plot_paired(mc: MonteCarlo, engine: str = "quasistatic"):
             ax.barh(y, a, color=COLOR["velocity"], height=0.7)
             ax.barh(y, b, color=COLOR[k], height=0.7)
             for n, t in enumerate(tasks):
-                if t in cell and cell[t]["p"] < 0.05:
-                    ax.text(max(b[n], 0) + 0.5, n, "*", va="center", fontsize=7)
+                if t in cell and cell[t]["p"] < 0.05:         # at the end of the longer bar
+                    right = b[n] >= -a[n]
+                    ax.text(b[n] + 0.5 if right else a[n] - 0.5, n, "*", va="center",
+                            ha="left" if right else "right", fontsize=7)
             ax.axvline(0, color="k", lw=0.6)
             lim = 1.2 * max(1, np.abs(a).max(initial=0), b.max(initial=0))
             ax.set_xlim(-lim, lim)
@@ -211,7 +213,7 @@ def plot_paired(mc: MonteCarlo, engine: str = "quasistatic"):
             ax.tick_params(labelsize=6)
             if i == len(mc.frames) - 1:
                 ax.set_xlabel("starts: ← only velocity-selected | only the other →", fontsize=7)
-        axes[i, 0].set_yticks(y, [f"{t[0]} {t[1]:g} {t[2]:g}" for t in tasks], fontsize=6)
+        axes[i, 0].set_yticks(y, [f"{t[0]} AR {t[1]:g} μ {t[2]:g}" for t in tasks], fontsize=6)
     axes[0, 0].invert_yaxis()
     fig.tight_layout()
     return fig
