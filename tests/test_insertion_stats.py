@@ -184,3 +184,25 @@ def test_every_jam_without_progress_is_listed_with_its_state():
     assert (x["kind"], x["frame"], x["start"], x["last_state"]) == ("friction", "tool", 1, "free")
     md = R.jam_markdown(mc)
     assert "Every jam by events without progress (1): rect AR 6 μ 0.3 friction-selected tool start 1" in md
+
+
+def test_chapter_figures_draw_the_tables_numbers(mc):
+    """Fig 8.16's cell is the agreement table's share; fig 8.15's bars are the paired
+    table's discordant counts (velocity-only to the left); fig 8.17 stacks to 100 %."""
+    from admlib.figures import insertion_plots as P
+    from admlib.figures.base import plt
+    fig = P.plot_agreement(mc)
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert "20" in texts and texts.count("not run") == 1           # friction: no MuJoCo file
+    plt.close(fig)
+    fig = P.plot_paired(mc)
+    widths = sorted(p.get_width() for p in fig.axes[0].patches)
+    assert widths == [-1.0, 4.0]
+    plt.close(fig)
+    fig = P.plot_outcomes(mc)
+    tops = {}
+    for p in fig.axes[0].patches:
+        x = round(p.get_x() + p.get_width() / 2)
+        tops[x] = max(tops.get(x, 0), p.get_y() + p.get_height())
+    assert tops and all(v == pytest.approx(100.0) for v in tops.values())
+    plt.close(fig)
