@@ -213,17 +213,24 @@ def _index(chapters, rows_by_nb, docs) -> str:
 
 
 def build_book(out_dir=BOOK_DIR, *, smoke: bool = False, data_dir=None, jobs: int = 2,
-               only=None, log=print) -> Path:
+               only=None, log=print, executed_from=None) -> Path:
     """Execute the chapters and write the site; return the path of ``index.html``.
-    A chapter with an error output is a RuntimeError naming it."""
+    A chapter with an error output is a RuntimeError naming it.  ``executed_from``: a
+    (notebooks folder, figures folder) pair of chapters already executed by
+    :func:`admlib.figures.run_notebooks`, copied instead of executing them again (the
+    test suite runs the smoke chapters once for the notebook and the book tests)."""
     import nbformat
     out_dir = Path(out_dir)
     executed, figs = out_dir / "notebooks", out_dir / "figures"
     for d in (executed, figs, out_dir / "docs"):
         if d.exists():
             shutil.rmtree(d)
-    F.run_notebooks(only, data_dir=data_dir, figures_dir=figs, out_dir=executed, smoke=smoke,
-                    jobs=jobs, log=log)
+    if executed_from is None:
+        F.run_notebooks(only, data_dir=data_dir, figures_dir=figs, out_dir=executed,
+                        smoke=smoke, jobs=jobs, log=log)
+    else:
+        shutil.copytree(executed_from[0], executed)
+        shutil.copytree(executed_from[1], figs)
     copy_mathjax(out_dir)
     chapters, nbs = [], {}
     for p in sorted(executed.glob("[0-9][0-9]-*.ipynb")):

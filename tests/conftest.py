@@ -17,7 +17,10 @@ near the far edge, is resolved.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
+import pytest
 
 _GL_N = 12
 _X, _W = np.polynomial.legendre.leggauss(_GL_N)
@@ -136,3 +139,18 @@ def quad_vm(t, ti, poly):
         return np.hypot(vx, vy)
 
     return integrate(poly, speed, kink=kink) / quad_area(poly)
+
+
+@pytest.fixture(scope="session")
+def smoke_chapters(tmp_path_factory):
+    """Every chapter notebook executed once in smoke mode for the whole session (the
+    notebook and the book tests share it): the smoke runs computed into a temporary
+    cache (two worker processes), then the notebooks executed two at a time."""
+    from admlib import figures as F
+    root = tmp_path_factory.mktemp("smoke-chapters")
+    cache, figs, out = root / "cache", root / "figures", root / "executed"
+    t = time.perf_counter()
+    times = F.run_notebooks(data_dir=cache, figures_dir=figs, out_dir=out, smoke=True, jobs=2,
+                            log=lambda m: None)
+    return {"cache": cache, "figures": figs, "executed": out, "times": times,
+            "total": time.perf_counter() - t}

@@ -2,7 +2,7 @@
 figures (alt text: its caption), links to the next chapter and to the contents, holds no
 error output and no bare repr or print, loads nothing from a network, and every local link
 resolves.  Chapter 1 is rendered by headless Chromium (offline) and its maths typeset.
-Built once in smoke mode from the smoke cache (build/smoke-cache)."""
+Built once from the session's smoke chapters (tests/conftest.py)."""
 import base64
 import os
 import re
@@ -23,9 +23,10 @@ URL = re.compile(r"https?://", re.I)
 
 
 @pytest.fixture(scope="module")
-def site(tmp_path_factory):
+def site(tmp_path_factory, smoke_chapters):
     out = tmp_path_factory.mktemp("book")
-    index = book.build_book(out, smoke=True, log=lambda m: None)
+    index = book.build_book(out, smoke=True, log=lambda m: None,
+                            executed_from=(smoke_chapters["executed"], smoke_chapters["figures"]))
     return out, index
 
 

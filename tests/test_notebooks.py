@@ -3,7 +3,6 @@ its manifest rows name (issue 6); and each parameter the driver passes takes eff
 the notebook itself (a notebook that ignored one could not pass these)."""
 import hashlib
 import re
-import time
 from pathlib import Path
 
 import nbformat
@@ -18,16 +17,9 @@ CHAPTERS = {"03-rectangular": "rect", "04-triangular": "tri", "05-stake": "stake
 
 
 @pytest.fixture(scope="module")
-def executed(tmp_path_factory):
-    """All notebooks run once: the smoke runs computed into a temporary cache (two worker
-    processes), then the notebooks executed two at a time."""
-    root = tmp_path_factory.mktemp("notebooks")
-    cache, figs, out = root / "cache", root / "figures", root / "executed"
-    t = time.perf_counter()
-    times = F.run_notebooks(data_dir=cache, figures_dir=figs, out_dir=out, smoke=True, jobs=2,
-                            log=lambda m: None)
-    return {"cache": cache, "figures": figs, "executed": out, "times": times,
-            "total": time.perf_counter() - t}
+def executed(smoke_chapters):
+    """All notebooks run once (the session's smoke chapters, tests/conftest.py)."""
+    return smoke_chapters
 
 
 def _markdown(path) -> str:
