@@ -2,6 +2,7 @@
 repository did not write (scipy's Wilson interval and binomial test), and the paired
 and engine tables on synthetic rollout files whose answers are known by construction."""
 import math
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ from scipy.stats import binomtest
 
 from admlib.figures import insertion_stats as S
 from admlib.figures.insertion_data import MonteCarlo
-from admlib.simulate.core import JAM_CAUSES, OUTCOMES
+from admlib.simulate.core import JAM_CAUSES, OUTCOMES, Settings
 from admlib.simulate.montecarlo import RolloutSpec, spec_starts
 from admlib.simulate.rollfile import COLUMNS, digest, starts_digest
 
@@ -82,7 +83,7 @@ def _doc(spec, outcome, reason, ambiguous=None, branch=None):
             "starts": {"n": n, "seed": spec.seed, "protocol": spec.protocol, "gap": spec.gap,
                        "digest": starts_digest(q)},
             "simulator": {"engine": spec.engine, "version": 2, "nominal_frame": spec.frame},
-            "settings": {}, "outcomes": list(OUTCOMES),
+            "settings": asdict(Settings(nominal_frame=spec.frame)), "outcomes": list(OUTCOMES),
             "counts": {o: P["outcome"].count(j) for j, o in enumerate(OUTCOMES)},
             "tables": {"last_state": ["free"], "branch": sorted(set(br)), "reason": texts},
             "paths": P, "checksum": digest(P), "provenance": {"elapsed_s": 1.0}}
@@ -125,8 +126,32 @@ def test_agreement_refuses_files_that_do_not_share_their_starts(mc):
     spec = RolloutSpec("rect", 6.0, 0.3, "velocity", 5, 2, "tool", "mujoco")   # another seed
     d = _doc(spec, [0] * 5, [""] * 5)
     mc2 = MonteCarlo([(_spec("velocity"), mc.doc("rect", 6.0, 0.3, "velocity")), (spec, d)], "/x")
-    with pytest.raises(ValueError, match="are not the first 5 of the task's"):
+    with pytest.raises(ValueError, match="are not those of the task's other files"):
         S.agreement_table(mc2)
+
+
+def test_files_that_pair_but_that_the_protocol_does_not_redraw():
+    """Two files with the same count and digest, not the current protocol's: they pair
+    row by row (the tables work), but no start can be redrawn (paths raise, or a
+    non-strict set's path figures say so)."""
+    from admlib.figures import insertion_paths as P2
+    from admlib.figures import insertion_report as R
+    docs = []
+    for kind in ("velocity", "friction"):
+        d = _doc(_spec(kind, n=4), [0, 1, 0, 0], ["", JAM_CAUSES["rest"], "", ""])
+        d["starts"]["digest"] = "0123456789abcdef"          # an older protocol's starts
+        docs.append((_spec(kind, n=4), d))
+    mc = MonteCarlo(docs, "/x")
+    assert mc.reproducible("rect", 6.0, 0.3) is False
+    assert S.paired_table(mc)[0]["both"] == 3
+    with pytest.raises(ValueError, match="not those the current start protocol draws"):
+        mc.starts("rect", 6.0, 0.3)
+    assert "redraws the starts of 0 of 1 tasks" in R.setting_markdown(mc)
+    assert P2.drawable(mc, ("rect", 6.0, 0.3))                     # strict: let starts() raise
+    lax = MonteCarlo(docs, "/x", strict=False)
+    assert not P2.drawable(lax, ("rect", 6.0, 0.3))
+    fig = P2.plot_paths(lax, "rect")
+    assert "not those the current protocol draws" in fig.axes[0].texts[0].get_text()
 
 
 def test_jam_table_splits_jams_by_cause_in_both_engines(mc):

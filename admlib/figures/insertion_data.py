@@ -58,9 +58,10 @@ class MonteCarlo:
     (shape, AR, μ, kind, frame, engine); every accessor takes ``frame`` (default
     ``tool``) and ``engine`` (default ``quasistatic``) by keyword."""
 
-    def __init__(self, pairs, data_dir, smoke=False):
+    def __init__(self, pairs, data_dir, smoke=False, strict=True):
         self.data_dir = Path(data_dir)
         self.smoke = smoke
+        self.strict = strict      # False (allow_missing): a figure says what it cannot draw
         self.docs = {self._key(s): d for s, d in pairs}
         # the starts the files were made from (their count and seed, not the request's)
         self.specs = {self._key(s): replace(s, starts=d["starts"]["n"], seed=d["starts"]["seed"])
@@ -132,21 +133,43 @@ class MonteCarlo:
             return abs(rec["task"]["mu"] - mu) < 1e-9
         return rec["result"]["mu_max"] >= mu - 1e-9
 
-    def starts(self, shape, ar, mu) -> np.ndarray:
-        """The task's starts (N, 3), N the largest file's count; every file of the task
-        must hold the first n of them (its digest), else ValueError naming it."""
+    def reproducible(self, shape, ar, mu) -> bool:
+        """Whether the task's files pair start by start, and how that is known: True when
+        the current start protocol (:func:`admlib.simulate.montecarlo.spec_starts`)
+        redraws every file's starts (each file's digest is that of the first n of the
+        task's largest draw); False when it does not but every file holds the same n and
+        digest (paired by row, but no path can be re-simulated).  Files of a task with
+        other starts than each other are a ValueError naming one: nothing pairs them."""
         key = (shape, ar, mu)
         if key not in self._starts:
             mine = {k: s for k, s in self.specs.items() if k[:3] == key}
+            if not mine:
+                raise KeyError(f"no rollouts of {shape} AR {ar:g} μ {mu:g}")
             big = max(mine.values(), key=lambda s: s.starts)
             q = spec_starts(big)
-            for k, s in mine.items():
-                if starts_digest(q[:s.starts]) != self.docs[k]["starts"]["digest"]:
-                    raise ValueError(f"the starts of {s.label()} are not the first {s.starts} "
-                                     f"of the task's {len(q)} (digest); recompute with "
-                                     "`make rollouts`")
-            self._starts[key] = q
-        return self._starts[key]
+            if all(starts_digest(q[:s.starts]) == self.docs[k]["starts"]["digest"]
+                   for k, s in mine.items()):
+                self._starts[key] = q
+            else:
+                ids = {k: (s.starts, self.docs[k]["starts"]["digest"]) for k, s in mine.items()}
+                first = next(iter(ids.values()))
+                k = next((k for k, v in ids.items() if v != first), None)
+                if k is not None:
+                    raise ValueError(f"the starts of {mine[k].label()} are not those of the "
+                                     f"task's other files (digest): the files do not pair; "
+                                     "recompute with `make rollouts`")
+                self._starts[key] = None
+        return self._starts[key] is not None
+
+    def starts(self, shape, ar, mu) -> np.ndarray:
+        """The task's starts (N, 3), N the largest file's count, redrawn by the current
+        start protocol; ValueError when that does not reproduce the files' starts
+        (:meth:`reproducible`)."""
+        if not self.reproducible(shape, ar, mu):
+            raise ValueError(f"the cached starts of {shape} AR {ar:g} μ {mu:g} are not those the "
+                             "current start protocol draws (digest): their paths cannot be "
+                             "re-simulated; recompute with `make rollouts`")
+        return self._starts[(shape, ar, mu)]
 
     def _simulate(self, shape, ar, mu, kind, frame, ks, record=False):
         d = self.docs[(shape, ar, mu, kind, frame, "quasistatic")]
@@ -238,7 +261,7 @@ def load(data_dir=None, *, smoke=False, recompute=False, allow_missing=False, lo
         if recompute:
             run_rollouts(sp, data_dir, log=log)
     pairs = load_rollouts(sp, data_dir, missing="skip" if allow_missing else "raise")
-    return MonteCarlo(pairs, data_dir, smoke)
+    return MonteCarlo(pairs, data_dir, smoke, strict=not allow_missing)
 
 
 def failures(mc: MonteCarlo, kinds=("velocity", "friction"), places=False) -> list[dict]:
@@ -339,7 +362,7 @@ def rcc_sensitivity(mc: MonteCarlo, ratios=TUNE_RATIOS, depth=1.0, starts=2) -> 
         return sorted(rows, key=lambda r: (mc.tasks().index((r["shape"], r["ar"], r["mu"])),
                                            mc.frames.index(r["frame"]), r["ratio"]))
     out = []
-    for t in [t for t in mc.tasks() if t[2] == mc.mus[0]]:
+    for t in [t for t in mc.tasks() if t[2] == mc.mus[0] and (mc.strict or mc.reproducible(*t))]:
         for frame in mc.frames:
             d = next((d for k, d in mc.docs.items() if k[:3] == t and k[4:] == (frame, "quasistatic")),
                      None)

@@ -22,7 +22,7 @@ from .base import plt                       # the backend is chosen there, once
 from .insertion_data import NAMES, PATH_AR, PATH_MU, MonteCarlo, failures, strip_starts
 from .manifest import figure
 
-__all__ = ["COLOR", "SHAPE_NAME", "notice", "save_gif", "plot_paths", "animate", "plot_failures",
+__all__ = ["COLOR", "SHAPE_NAME", "notice", "drawable", "save_gif", "plot_paths", "animate", "plot_failures",
            "plot_excursion_path"]
 
 COLOR = {"velocity": "tab:blue", "friction": "tab:orange", "rcc": "tab:green",
@@ -104,13 +104,27 @@ def notice(text: str):
     return fig
 
 
+def drawable(mc: MonteCarlo, task) -> bool:
+    """Whether a task's paths can be drawn: its starts are redrawn by the current start
+    protocol (:meth:`MonteCarlo.reproducible`); a strict set (not ``allow_missing``)
+    says True here and lets :meth:`MonteCarlo.starts` raise, naming the task."""
+    return any(k[:3] == tuple(task) for k in mc.docs) and (mc.strict or mc.reproducible(*task))
+
+
+def _why(mc, task):
+    t = f"{task[0]} AR {task[1]:g} μ {task[2]:g}"
+    if not any(k[:3] == tuple(task) for k in mc.docs):
+        return f"no quasi-static tool-frame rollouts of {t}"
+    return f"the cached starts of {t} are not those the current protocol draws:\nno path to re-simulate"
+
+
 def plot_paths(mc: MonteCarlo, shape: str, ar: float = PATH_AR, mu: float = PATH_MU,
                kinds=("velocity", "friction")):
     """Path strips: the same three starts (:func:`strip_starts`) under each kind, the
     peg drawn along its path from just before the first contact, states coloured."""
     kinds = [k for k in kinds if mc.has(shape, ar, mu, k)]
-    if not kinds:
-        return notice(f"no quasi-static tool-frame rollouts of {shape} AR {ar:g} μ {mu:g}")
+    if not kinds or not drawable(mc, (shape, ar, mu)):
+        return notice(_why(mc, (shape, ar, mu)))
     ks = strip_starts(mc, shape, ar, mu)
     paths = [[mc.path(shape, ar, mu, k, j) for j in ks] for k in kinds]
     used = {s for row in paths for p in row for s in p["state"]}
@@ -139,9 +153,9 @@ def animate(mc: MonteCarlo, shape: str, ar: float = PATH_AR, mu: float = PATH_MU
     frame)."""
     from matplotlib.animation import FuncAnimation
     kinds = [x for x in kinds if mc.has(shape, ar, mu, x)]
-    if not kinds:
-        fig = notice(f"no quasi-static tool-frame rollouts of {shape} AR {ar:g} μ {mu:g}")
-        return FuncAnimation(fig, lambda n: [], frames=1), notice(fig.axes[0].texts[0].get_text())
+    if not kinds or not drawable(mc, (shape, ar, mu)):
+        fig = notice(_why(mc, (shape, ar, mu)))
+        return FuncAnimation(fig, lambda n: [], frames=1), notice(_why(mc, (shape, ar, mu)))
     k = strip_starts(mc, shape, ar, mu)[2]
     P = [mc.path(shape, ar, mu, x, k) for x in kinds]
     used = {s for p in P for s in p["state"]}
@@ -191,7 +205,7 @@ def animate(mc: MonteCarlo, shape: str, ar: float = PATH_AR, mu: float = PATH_MU
 def plot_failures(mc: MonteCarlo, n: int = 4):
     """Failed paths of certified admittances: those that never left the bounds first,
     then one per shape of those that left them; each with its start and why."""
-    F = failures(mc, places=True)
+    F = [f for f in failures(mc, places=True) if drawable(mc, f["task"])]
     inb = [f for f in F if not f["left"]]
     rest = [f for f in F if f["left"]]
     pick = inb[:n]
@@ -244,7 +258,7 @@ def plot_excursion_path(mc: MonteCarlo, kind: str = "velocity"):
     bounds."""
     best = None
     for t in mc.tasks():
-        if not mc.has(*t, kind):
+        if not mc.has(*t, kind) or not drawable(mc, t):
             continue
         c = mc.cols(*t, kind)
         for want in (c["outcome"] == 0, np.ones_like(c["left_bounds"])):

@@ -58,8 +58,7 @@ def setting_markdown(mc: MonteCarlo) -> str:
     d0 = next(d for k, d in mc.docs.items() if k[5] == "quasistatic") if "quasistatic" in n \
         else next(iter(mc.docs.values()))
     s, st = d0["starts"], d0["settings"]
-    for t in mc.tasks():
-        mc.starts(*t)                           # every file's starts are the task's first n
+    rep = [t for t in mc.tasks() if mc.reproducible(*t)]     # and the files of each pair
     rho = rcc_ratio(RCC_DEVICE["lateral_n_per_mm"], RCC_DEVICE["cocking_nm_per_rad"], RCC_WIDTH_MM)
     parts = [f"{n[e]:,} {ENGINE_NAMES[e]} rollouts ({' or '.join(f'{x:,}' for x in per[e])} "
              f"starts per file, {wall[e] / 60:.1f} CPU minutes)" for e in mc.engines]
@@ -67,9 +66,14 @@ def setting_markdown(mc: MonteCarlo) -> str:
             f"({', '.join(NAMES[k] for k in mc.kinds)}) × {len(mc.frames)} nominal frames "
             f"({', '.join(mc.frames)}) × {len(mc.engines)} engine{'s' if len(mc.engines) > 1 else ''}; " + "; ".join(parts) + ". "
             f"Starts: protocol `{s['protocol']}`, the peg's lowest point {s.get('gap', 0):g} W "
-            f"above the fixed part, x_T and θ uniform over the bounds, seed {s['seed']}; every "
-            f"file of a task holds the first n of the same starts (checked by digest), so every "
-            f"comparison below is paired. Quasi-static settings: time step {st['dt']:g}, stall "
+            f"above the fixed part, x_T and θ uniform over the bounds, seed {s['seed']}; the "
+            f"files of a task hold the first n of the same starts (checked by digest), so every "
+            f"comparison below is paired. " + ("" if len(rep) == len(mc.tasks()) else
+            f"The current start protocol redraws the starts of {len(rep)} of {len(mc.tasks())} "
+            f"tasks; the files of the other {len(mc.tasks()) - len(rep)} pair row by row (the same "
+            "count and digest), but their paths cannot be re-simulated, and the path figures "
+            "leave them out. ")
+            + f"Quasi-static settings: time step {st['dt']:g}, stall "
             f"window {st['stall_window']:g}, out_of_bounds past "
             f"{math.degrees(st['oob_theta']):.0f}° of tilt. RCC: {RCC_DEVICE['name']}, lateral "
             f"{RCC_DEVICE['lateral_n_per_mm']:g} N/mm, cocking {RCC_DEVICE['cocking_nm_per_rad']:g} "
@@ -315,7 +319,8 @@ def rcc_markdown(rows) -> str:
     """:func:`rcc_sensitivity` as a table: assembled of n per task, frame and angular
     ratio ρ; the largest spread over ρ named."""
     if not rows:
-        return "No quasi-static task to tabulate the RCC on.\n"
+        return ("No RCC table: the set has no tuned RCC (whose tuning grid it would show) and "
+                "no task whose starts the current protocol redraws (to simulate it on).\n")
     ratios = sorted(dict.fromkeys(r["ratio"] for r in rows))
     lines = ["| task | frame | " + " | ".join(f"ρ = {r:g}" for r in ratios) + " |",
              "|" + " --- |" * (len(ratios) + 2)]

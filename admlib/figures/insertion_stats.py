@@ -180,7 +180,7 @@ def agreement(mc, shape, ar, mu, kind, frame) -> dict | None:
     outcome differs.  None if either file is missing."""
     if not (mc.has(shape, ar, mu, kind, frame) and mc.has(shape, ar, mu, kind, frame, "mujoco")):
         return None
-    mc.starts(shape, ar, mu)                     # the shared starts: checked by digest
+    mc.reproducible(shape, ar, mu)               # the shared starts: checked by digest
     m = mc.cols(shape, ar, mu, kind, frame, "mujoco")
     c = mc.cols(shape, ar, mu, kind, frame)
     n = min(len(m["outcome"]), len(c["outcome"]))
