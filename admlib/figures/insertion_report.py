@@ -147,6 +147,11 @@ def paired_markdown(mc: MonteCarlo, engine: str = "quasistatic") -> str:
             item += " It loses most on " + "; ".join(
                 f"{_task(r['task'])} {r['frame']} ({r['only_b']} starts only the {NAMES[k]} A "
                 f"assembles, {r['only_a']} the other way)" for r in worst) + "."
+        if win:
+            best = sorted(win, key=lambda r: r["only_b"] - r["only_a"])[:6]
+            item += " It wins most on " + "; ".join(
+                f"{_task(r['task'])} {r['frame']} ({r['only_a']} starts only it assembles, "
+                f"{r['only_b']} the other way)" for r in best) + "."
         txt.append(item)
     return ("\n".join(lines) + f"\n\n{_cap(ENGINE_NAMES[engine])}; p: two-sided exact McNemar.\n\n"
             + "\n".join(txt) + "\n")
@@ -387,6 +392,8 @@ def verdict_markdown(mc: MonteCarlo) -> str:
                    f"with another outcome; {len(big)} have more (listed above with their causes). "
                    f"Counting only assembled or not, {len(G) - len(big_a)} are within "
                    f"{_pct(AGREE, 0)} and {len(big_a)} are not.")
+    else:
+        out.append("- **Do the engines agree?** No task of this set was run by both engines.")
     J = [r for r in jam_table(mc) if r["engine"] == "quasistatic"]
     np_ = sum(r["no_progress"] for r in J)
     out.append(f"- **Jams** (quasi-static): {sum(r['jammed'] for r in J):,} of "
