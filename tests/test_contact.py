@@ -207,7 +207,7 @@ def test_theta_bounds_are_tight(analysis):
                     pts_out.append((d, out))
             din, tin = np.array(pts_in).T
             dout, tout = np.array(pts_out).T
-            # (rebuilt by configs.single_config, whose arithmetic differs by ~1e-16)
+            # (rebuilt by configs.single_config, the same pose formula as the states use)
             assert np.all(C.feasibility(task, single_config(task, s.id, din, tin)) <= 1e-12), s.id
             assert not np.any(C.is_feasible(task, single_config(task, s.id, dout, tout))), s.id
         else:
