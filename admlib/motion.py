@@ -376,6 +376,7 @@ def resolve_coulomb(A, wn, wt, nc, t0, mu) -> CoulombMotion:
         cands += _coulomb_one(P, n0, d0, mus, one, i, z)
     cands += _coulomb_both(P, n0, d0, mus, ~one)
     cands.append(_jam(A, wn, wt, ~one & (mus[0] > 0) & (mus[1] > 0), t0, mus))
+    cands.append(_jam_mixed(A, wn, wt, ~one & ((mus[0] > 0) != (mus[1] > 0)), t0, mus))
 
     count, valid, mode, (p1, s1, p2, s2) = _pick(cands, shape)
     t = twist_forces(t0, P.An[0], P.At[0], P.An[1], P.At[1], p1[..., None], s1[..., None],
@@ -439,6 +440,26 @@ def _coulomb_both(P, n0, d0, mus, two):
                   & (~fric[0] | (-a * v1 > 0)) & (~fric[1] | (-b * v2 > 0)))
             out.append((ok, MODE_BOTH) + f)
     return out
+
+
+def _jam_mixed(A, wn, wt, rows, t0, mus):
+    """The at-rest candidate at a mixed friction corner (μ' = 0 on one contact): the
+    frictionless one carries only a normal force, so (φ_f, ψ_f, φ_0) solve
+    [w_n,f w_t,f w_n,0]·x = −A⁻¹t0; at rest when φ_f > 0, |ψ_f| < μ'_f·φ_f, φ_0 > 0."""
+    C, K = A.shape[0], wn.shape[0]
+    F = np.linalg.solve(A, np.swapaxes(np.broadcast_to(t0, (C, K, 3)), 1, 2)).swapaxes(1, 2)
+    f0 = (mus[0] > 0)[:, None]                       # contact 0 has friction (else contact 1)
+    M = np.stack([np.where(f0, wn[:, 0], wn[:, 1]), np.where(f0, wt[:, 0], wt[:, 1]),
+                  np.where(f0, wn[:, 1], wn[:, 0])], -1)                       # (K, 3, 3)
+    scale = np.maximum(np.linalg.norm(M, axis=(1, 2)) ** 3, 1e-300)
+    full = rows & (np.abs(np.linalg.det(M)) > FULL_RANK * scale)
+    x = np.linalg.solve(np.where(full[:, None, None], M, np.eye(3))[None], -F[..., None])[..., 0]
+    ok = full & (x[..., 0] > 0) & (np.abs(x[..., 1]) < np.where(f0[:, 0], mus[0], mus[1])
+                                   * x[..., 0]) & (x[..., 2] > 0)
+    x, f0 = np.where(ok[..., None], x, 0.0), f0[:, 0]
+    z = np.zeros_like(x[..., 0])
+    return (ok, MODE_JAM, np.where(f0, x[..., 0], x[..., 2]), np.where(f0, x[..., 1], z),
+            np.where(f0, x[..., 2], x[..., 0]), np.where(f0, z, x[..., 1]))
 
 
 def _jam(A, wn, wt, rows, t0, mus):

@@ -355,11 +355,15 @@ def coulomb_reference(A, wn, wt, nc, t0, mu):
             if all(wn[i] @ t0 >= 0 for i in range(nc)):
                 out.append(("free", t0.copy()))
             continue
+        mixed = False
         if len(held) == 2 and "stick" in st:
             if st == ("stick", "stick") and _strictly_static(
                     np.stack([wn[0], wt[0], wn[1], wt[1]], 1), np.linalg.solve(A, t0), mu):
                 out.append(("jam", np.zeros(3)))
-            continue
+            # one sticking, the other frictionless (normal force only): at rest too
+            mixed = any(s == "slide+" and mu[i] == 0 for i, s in enumerate(st))
+            if not mixed:
+                continue
         cols, rows = [], []                           # unknowns: φ_i (and ψ_i if sticking)
         for i in held:
             s = {"slide+": 1.0, "slide-": -1.0}.get(st[i], 0.0)
@@ -386,7 +390,9 @@ def coulomb_reference(A, wn, wt, nc, t0, mu):
             if i not in held:
                 ok &= wn[i] @ t > 0
         if ok:
-            if len(held) == 2:
+            if mixed:
+                name = "jam"
+            elif len(held) == 2:
                 name = "both"
             else:
                 name = ("stick" if st[held[0]] == "stick" else "") + ("1" if held[0] == 0 else "2")
@@ -470,3 +476,47 @@ def test_coulomb_input_forms_and_errors():
         resolve_coulomb(A, wn, wt, nc, np.zeros((29, 3)), 0.4)
     with pytest.raises(ValueError, match="friction must be ≥ 0"):
         resolve_coulomb(A, wn, wt, nc, T0, -0.1)
+
+
+def test_rest_at_a_mixed_friction_corner_against_a_linear_programme():
+    """At μ'_1 = 0 < μ'_2 (and the mirror) two contacts can still hold the peg at rest:
+    the frictionless one with a normal force only.  resolve_coulomb's MODE_JAM against
+    SciPy's HiGHS on the largest common margin s of φ_1, φ_2 and μ'φ_f ∓ ψ_f with
+    ψ_0 = 0 and the forces balancing −A⁻¹t0 (normalised), on random contacts: where the
+    LP finds s > 0 the rest is consistent (picked, or counted among several), where it
+    does not, MODE_JAM is never picked."""
+    from scipy.optimize import linprog
+
+    from admlib.motion import MODE_JAM, resolve_coulomb
+    rng = np.random.default_rng(8)
+    n_rest = n_other = 0
+    for _ in range(400):
+        L = np.tril(rng.normal(size=(3, 3)))
+        L[np.diag_indices(3)] = np.abs(L[np.diag_indices(3)]) + 0.1
+        A = L @ L.T
+        wn, wt = rng.normal(size=(1, 2, 3)), rng.normal(size=(1, 2, 3))
+        t0, mu = np.array([0.0, -1.0, 0.0]), rng.uniform(0.2, 2.0)
+        free = int(rng.integers(2))                        # the frictionless contact
+        mus = np.array([[0.0, mu] if free == 0 else [mu, 0.0]])
+        F = np.linalg.solve(A, t0)
+        f = 1 - free
+        W = np.stack([wn[0, f], wt[0, f], wn[0, free]], 1)          # x = (φ_f, ψ_f, φ_0)
+        G = np.array([[-1, 0, 0], [-mu, 1, 0], [-mu, -1, 0], [0, 0, -1.0]])
+        lp = linprog(c=[0, 0, 0, -1.0], A_ub=np.hstack([G, np.ones((4, 1))]),
+                     b_ub=np.zeros(4), A_eq=np.hstack([W, np.zeros((3, 1))]),
+                     b_eq=-F / np.linalg.norm(F), bounds=[(None, None)] * 3 + [(None, 1.0)],
+                     method="highs")
+        rest = lp.status == 0 and -lp.fun > 1e-9
+        m = resolve_coulomb(A[None], wn, wt, [2], t0, mus)
+        if rest:
+            n_rest += 1
+            assert m.mode[0, 0] == MODE_JAM or m.count[0, 0] > 1
+            if m.mode[0, 0] == MODE_JAM:
+                assert np.allclose(m.t[0, 0], 0.0)
+                x = np.array([m.phi[0, 0, f], m.psi[0, 0, f], m.phi[0, 0, free]])
+                np.testing.assert_allclose(W @ x, -F, atol=1e-9 * max(1, np.abs(F).max()))
+                assert m.psi[0, 0, free] == 0.0
+        else:
+            n_other += 1
+            assert m.mode[0, 0] != MODE_JAM
+    assert n_rest > 20 and n_other > 20
