@@ -302,3 +302,31 @@ def test_rcc_tuned_is_the_best_of_its_grid_on_starts_of_its_own(tmp_path, monkey
                        if np.isfinite(r.insertion_time).any() else np.inf))
     b = table[min(range(len(table)), key=lambda i: scores[i])]
     assert np.allclose(A, rcc_admittance(task, angular=1 / b["ratio"], depth=b["depth"] * task.length))
+
+
+def test_mujoco_rcc_tuned_takes_the_quasistatic_files_tuning(tmp_path, monkeypatch):
+    """The tuning is quasi-static in both engines: the MuJoCo rcc-tuned file takes the
+    current quasi-static file's tuned A and grid instead of tuning again (here tuning is
+    made to fail, so a second tuning would show), and without a current quasi-static
+    file (another simulator version) it tunes."""
+    pytest.importorskip("mujoco")
+    from admlib.simulate import tuning
+    monkeypatch.setattr(tuning, "TUNE_STARTS", 3)
+    qs, mj = (M.mc_specs(("rect",), (6.0,), (0.3,), ("rcc-tuned",), starts=n, frames=("tool",),
+                         engine=e)[0] for n, e in ((4, "quasistatic"), (2, "mujoco")))
+    _run([qs], tmp_path)
+    want = M.read_doc(M.rollout_path(qs, tmp_path))["admittance"]
+
+    def boom(*a, **k):
+        raise AssertionError("tuned again")
+    monkeypatch.setattr(tuning, "tune_rcc", boom)
+    _run([mj], tmp_path)
+    got = M.read_doc(M.rollout_path(mj, tmp_path))["admittance"]
+    assert got["matrix"] == want["matrix"] and got["tuning"] == want["tuning"]
+    from dataclasses import asdict
+
+    from admlib.simulate import Settings
+    st = asdict(Settings())
+    assert M.tuned_sibling(mj, st, tmp_path) is not None
+    monkeypatch.setattr(M, "SIM_VERSION", M.SIM_VERSION + 1)    # the quasi-static file is stale
+    assert M.tuned_sibling(mj, st, tmp_path) is None

@@ -19,6 +19,10 @@ admittance and frame of a task starts from the same poses (a paired comparison).
   ``.corrupt`` and recomputed; a valid file made by another simulator version
   (:data:`admlib.simulate.core.SIM_VERSION`), for another admittance, other starts or
   other settings is *stale* and recomputed.
+- **rcc-tuned.** Tuned on its own starts with the quasi-static simulator whatever the
+  engine; a MuJoCo file takes the tuned RCC of the current quasi-static file of its
+  task and frame where there is one (:func:`tuned_sibling`), so run the quasi-static
+  set first.
 - **Executors.** As the sweep (:mod:`admlib.sweep`): any concurrent.futures-style
   executor, local worker processes by default, a Dask cluster with ``--scheduler``.
 - **Summary.** ``data/rollouts/summary.csv``, a row per file
@@ -39,7 +43,7 @@ import os
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +61,8 @@ __all__ = ["MC_SHAPES", "MC_AR", "MC_MU", "MC_STARTS", "MC_KINDS", "FRAMES", "EN
            "SCHEMA", "COLUMNS", "SUMMARY_FIELDS", "RolloutError", "RolloutSpec", "mc_specs",
            "rollout_path", "spec_starts", "tuning_starts", "resolve_admittance", "run_rollout",
            "check_doc", "dumps_doc", "write_doc", "read_doc", "summary_row", "run_rollouts", "digest",
-           "write_summary", "load_rollouts", "read_summary", "add_commands", "columns"]
+           "write_summary", "load_rollouts", "read_summary", "add_commands", "columns",
+           "tuned_sibling"]
 
 MC_SHAPES = ("rect", "tri", "stake")
 MC_AR = (2.0, 6.0, 12.0)
@@ -170,15 +175,19 @@ def _engine(spec, st: Settings):
             {**asdict(ms), "nominal_frame": spec.frame})
 
 
-def run_rollout(spec: RolloutSpec, A, source: str, settings: dict | None = None) -> dict:
+def run_rollout(spec: RolloutSpec, A, source: str, settings: dict | None = None,
+                tuning: dict | None = None) -> dict:
     """Simulate the spec's starts under A (in a worker) and return the cache document;
-    for rcc-tuned, tune the RCC first on the tuning starts (quasi-static)."""
+    for rcc-tuned, tune the RCC first on the tuning starts (quasi-static), unless
+    ``tuning`` (a current quasi-static file's ``tuning``, with A its matrix) is given."""
     from .. import __version__
     st = Settings(**{**(settings or {}), "nominal_frame": spec.frame})
     task = spec.task()
     q = spec_starts(spec)
     extra = {}
-    if spec.admittance == "rcc-tuned":
+    if spec.admittance == "rcc-tuned" and tuning is not None:
+        extra = {"tuning": tuning}
+    elif spec.admittance == "rcc-tuned":
         from .tuning import TUNE_STARTS, tune_rcc
         A, table = tune_rcc(task, tuning_starts(spec), settings=st)
         extra = {"tuning": {"starts": TUNE_STARTS, "grid": table}}
@@ -256,10 +265,32 @@ def _cached(spec, A, source, settings, data_dir, log, digest=None) -> bool:
 BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+def tuned_sibling(spec: RolloutSpec, settings: dict, data_dir=DATA_DIR):
+    """rcc-tuned's (A, tuning) from the current quasi-static file of the same task and
+    frame, or None.  The tuning is quasi-static in both engines and depends only on the
+    task, the seed, the protocol and gap, the frame and the settings, so the MuJoCo run
+    takes the same RCC without tuning it again."""
+    if spec.engine == "quasistatic" or spec.admittance != "rcc-tuned":
+        return None
+    p = rollout_path(replace(spec, engine="quasistatic"), data_dir)
+    try:
+        doc = read_doc(p)
+    except (OSError, RolloutError):
+        return None
+    sib = replace(spec, engine="quasistatic", starts=doc["starts"]["n"])
+    if _matches(doc, sib, [], "rcc-tuned", settings, starts_digest(spec_starts(sib))):
+        return None
+    return doc["admittance"]["matrix"], doc["admittance"]["tuning"]
+
+
 def _collect(executor, todo, adm, st, data_dir, counts, bar, log, t0):
     """Submit the specs to run, write each file as it finishes, report progress."""
     every = max(1, len(todo) // 50)
-    pending = {executor.submit(run_rollout, s, adm[s][0], adm[s][1], st): s for s in todo}
+    pending = {}
+    for s in todo:
+        sib = tuned_sibling(s, st, data_dir)
+        args = (sib[0], adm[s][1], st, sib[1]) if sib else (adm[s][0], adm[s][1], st)
+        pending[executor.submit(run_rollout, s, *args)] = s
     while pending:
         finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
         for f in finished:
