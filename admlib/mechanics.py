@@ -238,14 +238,14 @@ def twist_forces(t0, An0, At0, An1, At1, p1, s1, p2, s2):
 def held_solution(A, t0, mu, wn, wt, nc, sref):
     """Every contact held, continued through its sign changes, with the friction signs
     −``sref`` fixed (docs/theory.md §5): φ (K, 2), unbounded values as ±1e150, and the
-    sliding speeds sref·(w_t·t) (K, 2): continuous event functions of the simulator for
+    sliding speeds sref·(w_t·t) (K, 2), and the twist t (K, 3): continuous event functions of the simulator for
     a contact unloading (φ = 0) and sticking (slide = 0).  ``A`` (3, 3), ``t0`` (3,) or
     (K, 3),
     ``mu`` scalar, ``wn``, ``wt`` (K, 2, 3), ``nc`` (K,) 1 or 2, ``sref`` (K, 2).
 
     >>> wn = np.array([[[0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]])
     >>> wt = np.array([[[-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])
-    >>> phi, slide = held_solution(np.eye(3), np.array([0.3, -1.0, 0.0]), 0.2, wn, wt,
+    >>> phi, slide, t = held_solution(np.eye(3), np.array([0.3, -1.0, 0.0]), 0.2, wn, wt,
     ...                            np.array([1]), np.array([[-1.0, 0.0]]))   # t_x: 0.3 → 0.1
     >>> phi.tolist(), slide.round(12).tolist()
     ([[1.0, 0.0]], [[0.1, 0.0]])
@@ -267,7 +267,7 @@ def held_solution(A, t0, mu, wn, wt, nc, sref):
     phi = np.clip(phi, -1e150, 1e150)
     t = twist_one(t0, phi[:, 0, None], P.An[0][0], P.At[0][0], m1[:, None])
     t = t + phi[:, 1, None] * (P.An[1][0] + m2[:, None] * P.At[1][0])
-    return phi, sref * np.einsum("kja,ka->kj", wt, t)
+    return phi, sref * np.einsum("kja,ka->kj", wt, t), t
 
 
 # ----------------------------------------------------------------------------

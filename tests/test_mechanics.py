@@ -117,7 +117,7 @@ def test_held_solution_keeps_the_contacts_and_matches_a_linear_solve():
     wn[nc == 1, 1] = wt[nc == 1, 1] = 0.0
     sref = rng.choice([-1.0, 0.0, 1.0], (K, 2))
     t0 = np.array([0.1, -1.0, 0.02])
-    phi, slide = mechanics.held_solution(A, t0, mu, wn, wt, nc, sref)
+    phi, slide, _ = mechanics.held_solution(A, t0, mu, wn, wt, nc, sref)
     for k in range(K):
         n = nc[k]
         W = (wn[k, :n] - mu * sref[k, :n, None] * wt[k, :n]).T               # (3, n)
@@ -173,7 +173,7 @@ def _sample():
         c = motion.resolve_coulomb(A, wn, wt, nc, t0, mu[-1])
         for f in ("t", "valid", "mode", "phi", "psi", "count"):
             out[f"coulomb{trial}.{f}"] = getattr(c, f)
-        phi, slide = mechanics.held_solution(A[0], t0, 0.3, wn, wt, nc, np.sign(wt @ t0))
+        phi, slide, _ = mechanics.held_solution(A[0], t0, 0.3, wn, wt, nc, np.sign(wt @ t0))
         out[f"held{trial}.phi"], out[f"held{trial}.slide"] = phi, slide
     task = rect_task(4.0, 0.5)
     an = analyse(task)

@@ -130,3 +130,11 @@ def test_every_nominal_twist_is_the_screws_one_to_the_bit(frame):
         st = Stepper(make_task(shape, 6), np.eye(3), 0.3, frame)
         assert st.nominal(q).tobytes() == want.tobytes()
     assert np.array([nominal_twist_body(t, frame) for t in q[:, 2]]).tobytes() == want.tobytes()
+
+
+def test_the_simulator_builds_no_twist_itself():
+    """The held twists t0 + A·Σ(φ w_n + ψ w_t) come from admlib.mechanics (held_solution,
+    twist_forces): the stepper multiplies no matrix itself."""
+    tree = _trees()["simulate/stepper.py"]
+    matmul = [n.lineno for n in ast.walk(tree) if isinstance(n, ast.BinOp) and isinstance(n.op, ast.MatMult)]
+    assert not matmul and "einsum" not in _called(tree), matmul

@@ -852,6 +852,55 @@ def test_jam_cause_pivot_on_one_sticking_contact():
     assert not _stick_consistent(np.eye(3), cs.wn[0, 0], cs.wt[0, 0], task.t0, 0.9)
 
 
+def _single_modes(task, A, q, sid, mu):
+    """The one contact's Coulomb modes by hand at pose q (body frame, tool nominal
+    motion): the separating test w_n·t0, each slide's (φ, slip w_t·t) with the friction
+    −s·μ'φ opposing a slip of sign s, and the stick's cone margin μ'φ − |ψ|."""
+    (c,) = parse_state(task, sid)
+    r, n, _ = contact_geometry(task, c, q)
+    WN, WT = contact_wrenches(np.array([[r]]), np.array([[n]]))
+    wn, wt, t0 = WN[0, 0], WT[0, 0], task.t0
+    slides = {}
+    for s in (1, -1):
+        w = wn - s * mu * wt
+        phi = -(wn @ t0) / (wn @ A @ w)
+        slides[s] = (phi, wt @ (t0 + phi * A @ w), t0 + phi * A @ w)
+    M = np.array([[wn @ A @ wn, wn @ A @ wt], [wt @ A @ wn, wt @ A @ wt]])
+    phi, psi = np.linalg.solve(M, -np.array([wn @ t0, wt @ t0]))
+    stick_t = t0 + A @ (phi * wn + psi * wt)
+    return wn @ t0, slides, (phi, mu * phi - abs(psi), stick_t)
+
+
+def test_a_stick_slip_transition_at_a_rounding_slip_is_not_a_jam():
+    """Found by a seeded search over random A on rect AR 6 at μ' = 1: a nearly singular A
+    (eigenvalues 5e-5 to 1.4) whose corner V4 sticks on the chamfer E7 and pivots about
+    it at 20× the nominal speed (φ ≈ 500) until the stick reaches the edge of its
+    friction cone.  There the slide that takes over has a slip of −1.04e-9, past an
+    absolute tolerance of 1e-9 though rounding at that scale, and the rollout stopped as
+    "no consistent mode".  By hand at that pose: the stick is at its cone edge and the
+    slide is loaded with a slip of rounding size, and after a trial motion along its
+    twist the slide is consistent (φ > 0, slip of its own sign).  With the tolerance
+    relative to the branch's scale, the rollout goes on."""
+    from admlib.simulate.pairs import expo
+    from admlib.simulate.stepper import EPS
+    task = rect_task(6.0, 1.0)
+    A = np.array([[1.0, 0.14851418613156894, -0.5283972122448407],
+                  [0.14851418613156894, 0.02360573379434996, -0.10384765929370435],
+                  [-0.5283972122448407, -0.10384765929370435, 0.7092548013071115]])
+    q0 = np.array([0.04035269563845245, 6.393957116938367, 0.07695636245766958])
+    qt = np.array([0.91308879, 6.47032313, -0.06867975])        # where the stick ends
+    push, slides, (phi, margin, _) = _single_modes(task, A, qt, "E7-V4", 1.0)
+    phi_p, slip_p, t_p = slides[1]
+    assert push < 0 and phi > 0 and abs(margin) < 1e-6 * phi
+    assert phi_p > 0 and abs(slip_p) < 1e-6 * np.linalg.norm(t_p)
+    qe = expo(qt[None], (EPS * t_p)[None])[0]
+    _, sl, _ = _single_modes(task, A, qe, "E7-V4", 1.0)
+    assert sl[1][0] > 0 and sl[1][1] > 0                       # the slide goes on
+    res = simulate(task, A, [q0])
+    assert res.reason[0] != "no consistent mode", (res.reason, res.q_final)
+    assert res.jam_causes()["no_mode"] == 0
+
+
 def _indeterminate():
     """A seeded search for a start on the mouth corner's contact V7-E4 where
     resolve_coulomb finds two consistent modes and one of them is the contact sticking

@@ -4,7 +4,8 @@ At a pose, the candidate held sets are the empty set, each touching pair and eac
 touching pairs.  Each set has branches: free (the empty set), sliding with each choice
 of friction signs, sticking on one contact (a pivot) and, on two, resting (both stick,
 t = 0).  A branch is *consistent* when its contact forces are loaded and its friction
-is consistent at the pose (to :data:`TOL`) and still strictly after a trial motion of
+is consistent at the pose (to :data:`TOL` times the branch's largest φ for forces
+and its twist's norm for a slip) and still strictly after a trial motion of
 :data:`admlib.simulate.stepper.EPS` along its own twist (the hysteresis); it is *good*
 when, moreover, that trial motion makes no other touching pair penetrate and keeps
 every held contact on its edge.  A pair whose foot is at an end of its edge (within
@@ -27,6 +28,7 @@ import numpy as np
 
 from ..geometry import penetration_depth
 from ..motion import MODE_JAM, resolve_coulomb
+from ..uniqueness import rest_margin
 from .pairs import expo
 from .stepper import EPS, SLIDE, STICK, TOUCH, Stepper
 
@@ -37,26 +39,10 @@ END = 1e-7          # W: a foot this close to an end of its edge is a vertex-ver
 
 
 def rest_consistent(A, wn, wt, t0, mu) -> np.ndarray:
-    """Whether two sticking contacts can hold the peg at rest (K,): forces x =
-    (φ1, ψ1, φ2, ψ2) with Σ x·w = −A⁻¹t0 strictly inside both cones (μ'φ ∓ ψ > 0).
-    The solutions are x_p + τ·h (h spans the null space of the 3×4 wrench matrix, x_p
-    the least-norm solution); each cone condition bounds τ on one side, so the forces
-    exist when the interval is not empty."""
-    F = np.linalg.solve(A, t0.T).T                                   # (K, 3) applied wrench
-    F = F / np.maximum(np.linalg.norm(F, axis=1, keepdims=True), 1e-300)
-    W = np.stack([wn[:, 0], wt[:, 0], wn[:, 1], wt[:, 1]], -1)       # (K, 3, 4)
-    h = np.stack([(-1) ** k * np.linalg.det(np.delete(W, k, axis=2)) for k in range(4)], -1)
-    full = np.linalg.norm(h, axis=1) > 1e-12
-    WW = np.where(full[:, None, None], W @ np.swapaxes(W, 1, 2), np.eye(3))
-    xp = np.einsum("kai,ka->ki", W, np.linalg.solve(WW, -F[..., None])[..., 0])
-    E = np.array([[mu, -1, 0, 0], [mu, 1, 0, 0], [0, 0, mu, -1], [0, 0, mu, 1]], float)
-    a, b = xp @ E.T, (h / np.maximum(np.linalg.norm(h, axis=1, keepdims=True), 1e-300)) @ E.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = -a / b
-    lo = np.max(np.where(b > 1e-15, r, -np.inf), 1)
-    hi = np.min(np.where(b < -1e-15, r, np.inf), 1)
-    flat = np.all((np.abs(b) > 1e-15) | (a > TOL), 1)
-    return full & flat & (lo + TOL < hi)
+    """Whether two sticking contacts can hold the peg at rest (K,): −A⁻¹t0 strictly inside
+    the contacts' wrench cone at friction ``mu``, the sign of
+    :func:`admlib.uniqueness.rest_margin` (docs/theory.md §17.2)."""
+    return rest_margin(A, wn, wt, 2, t0, mu)[0] < 0
 
 
 def branch_table(mu: float):
@@ -100,7 +86,13 @@ def _consistent(st: Stepper, qc, sets, ncd, stick, sref):
     M = len(qc)
     t, phi, fr, _ = st.motion(qc, sets, ncd, stick, sref)
     slot = np.arange(2) < ncd[:, None]
-    at_q = np.all(~slot | ((phi > -TOL) & (fr > -TOL)), 1)
+    # TOL relative to the branch's own scale: forces to its largest φ, a slide's slip
+    # to its twist (a nearly singular A can pivot at 20× the nominal speed with φ ≈ 500,
+    # where a slip of −1e-9 at a stick-slip transition is rounding)
+    f_scale = np.maximum(1.0, np.abs(phi).max(1, keepdims=True))
+    v_scale = np.maximum(1.0, np.linalg.norm(t, axis=1, keepdims=True))
+    tol = TOL * np.where(stick[:, None], f_scale, v_scale)
+    at_q = np.all(~slot | ((phi > -TOL * f_scale) & (fr > -tol)), 1)
     qe = expo(qc, EPS * t)
     _, phe, fre, _ = st.motion(qe, sets, ncd, stick, sref)
     at_e = np.all(~slot | ((phe > 0) & (fre > 0)), 1)

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import Task, tip_world
-from ..mechanics import contact_products, cramer, held_solution
+from ..mechanics import contact_products, cramer, held_solution, twist_forces
 from ..motion import contact_wrenches
 from ..screws import NOMINAL_FRAMES, nominal_twist
 from ..tolerances import TOUCH      # a pair touches when |g| ≤ TOUCH with its foot on the edge
@@ -101,9 +101,11 @@ class Stepper:
         det, u1, u2 = cramer(P.G[0][0][0], P.H[0][0][0], P.Tn[0][0][0], P.Tt[0][0][0], n0, d0)
         ok = np.abs(det) > 1e-300
         ds = np.where(ok, det, 1.0)
-        phi = np.where(ok, u1 / ds, -1e150)
-        psi = np.where(ok, u2 / ds, 0.0)
-        return np.clip(phi, -1e150, 1e150), np.clip(psi, -1e150, 1e150)
+        phi = np.clip(np.where(ok, u1 / ds, -1e150), -1e150, 1e150)
+        psi = np.clip(np.where(ok, u2 / ds, 0.0), -1e150, 1e150)
+        z = np.zeros((len(phi), 1))
+        t = twist_forces(t0, P.An[0][0], P.At[0][0], 0.0, 0.0, phi[:, None], psi[:, None], z, z)
+        return phi, psi, t
 
     def motion(self, q, held, nc, stick, sref):
         """The held motion on its branch: twist (K, 3), φ (K, 2), friction margins
@@ -122,9 +124,7 @@ class Stepper:
         if sl.any():
             i = np.nonzero(sl)[0]
             sr = np.where((np.arange(2) < n[i, None]), sref[c[i]], 0.0)
-            ph, slip = self.held_solution(wn[i], wt[i], n[i], sr, t0c[i])
-            W = wn[i] - (self.mu * sr)[..., None] * wt[i]
-            t[c[i]] = t0c[i] + np.einsum("kj,kja->ka", ph, W @ self.A.T)
+            ph, slip, t[c[i]] = self.held_solution(wn[i], wt[i], n[i], sr, t0c[i])
             held2 = n[i] == 2
             phi[c[i]] = ph
             fr[c[i]] = np.where((self.mu > 0) & (sr != 0), slip, 1.0)
@@ -135,8 +135,7 @@ class Stepper:
         one = sk & (n == 1)
         if one.any():
             i = np.nonzero(one)[0]
-            ph, ps = self.stick_solution(wn[i], wt[i], t0c[i])
-            t[c[i]] = t0c[i] + ph[:, None] * (wn[i, 0] @ self.A.T) + ps[:, None] * (wt[i, 0] @ self.A.T)
+            ph, ps, t[c[i]] = self.stick_solution(wn[i], wt[i], t0c[i])
             phi[c[i], 0] = ph
             fr[c[i], 0] = self.mu * ph - np.abs(ps)
             ok[c[i]] = (ph > 0) & (fr[c[i], 0] > 0)
