@@ -98,7 +98,7 @@ def task_admittance(task, kind: str) -> np.ndarray:
 
 
 def cmd_simulate(a) -> int:
-    from ..cli import task_from_args
+    from ..task_args import task_from_args
     task = task_from_args(a)
     a.shape, a.ar, a.mu = task.shape, task.aspect_ratio, task.mu
     A = task_admittance(task, a.admittance)
@@ -137,7 +137,7 @@ def cmd_simulate(a) -> int:
 def add_commands(sub):
     """Register ``simulate`` on an argparse subparsers object (see admlib.cli)."""
     p = sub.add_parser("simulate", help="insertion rollouts of one task under one admittance")
-    from ..cli import add_task_arguments
+    from ..task_args import add_task_arguments
     add_task_arguments(p, "friction μ of the task")     # --task FILE or --shape/--ar, --mu
     p.add_argument("--admittance", default="velocity",
                    help=f"{'|'.join(KINDS)} or the path of a run record (default velocity)")
