@@ -804,10 +804,14 @@ def test_no_failure_comes_from_the_start_protocol_on_the_18_tasks():
 # ----------------------------------------------------------------------------
 # Coulomb sticking in the rollouts (issue 16, docs/theory.md §5.1)
 # ----------------------------------------------------------------------------
-def _stick_consistent(A, wn, wt, t0, mu):
-    """One sticking contact by hand: w_n·t = w_t·t = 0 with t = t0 + A(φ w_n + ψ w_t)."""
+def _stick_forces(A, wn, wt, t0):
+    """One sticking contact by hand: (φ, ψ) with w_n·t = w_t·t = 0, t = t0 + A(φ w_n + ψ w_t)."""
     M = np.array([[wn @ A @ wn, wn @ A @ wt], [wt @ A @ wn, wt @ A @ wt]])
-    phi, psi = np.linalg.solve(M, -np.array([wn @ t0, wt @ t0]))
+    return np.linalg.solve(M, -np.array([wn @ t0, wt @ t0]))
+
+
+def _stick_consistent(A, wn, wt, t0, mu):
+    phi, psi = _stick_forces(A, wn, wt, t0)
     return phi > 0 and abs(psi) < mu * phi
 
 
@@ -865,8 +869,7 @@ def _single_modes(task, A, q, sid, mu):
         w = wn - s * mu * wt
         phi = -(wn @ t0) / (wn @ A @ w)
         slides[s] = (phi, wt @ (t0 + phi * A @ w), t0 + phi * A @ w)
-    M = np.array([[wn @ A @ wn, wn @ A @ wt], [wt @ A @ wn, wt @ A @ wt]])
-    phi, psi = np.linalg.solve(M, -np.array([wn @ t0, wt @ t0]))
+    phi, psi = _stick_forces(A, wn, wt, t0)
     stick_t = t0 + A @ (phi * wn + psi * wt)
     return wn @ t0, slides, (phi, mu * phi - abs(psi), stick_t)
 
