@@ -3,7 +3,7 @@
 Two protocols, named by :data:`PROTOCOLS`:
 
 - ``gap`` (the default): the tip's lateral position x_T and the rotation θ uniform over
-  the misalignment bounds, and the peg lowered so that its lowest point is
+  the misalignment bounds (a row of two uniforms per start), and the peg lowered so that its lowest point is
   :data:`START_GAP` (0.2 W) above the fixed part's top.  A start is then a robot that
   has reached the part, and no failure can come from the free fall itself: in the
   ``world`` nominal frame the peg falls straight down and keeps x_T and θ; in the
@@ -19,6 +19,14 @@ Two protocols, named by :data:`PROTOCOLS`:
 >>> q = draw_starts(task, 4, np.random.default_rng(1))
 >>> low = peg_world(task, q)[..., 1].min(-1)
 >>> np.allclose(low, task.fixed[:, 1].max() + START_GAP)
+True
+
+The starts are drawn a row at a time, so a smaller set from the same seed is the
+first rows of a larger one (a MuJoCo set of 200 shares its starts with the
+quasi-static set of 1,000):
+
+>>> big = draw_starts(task, 1000, np.random.default_rng(7))
+>>> bool(np.array_equal(draw_starts(task, 200, np.random.default_rng(7)), big[:200]))
 True
 """
 from __future__ import annotations
@@ -41,8 +49,9 @@ def gap_starts(task: Task, n: int, rng, gap: float = START_GAP) -> np.ndarray:
     if not (np.isfinite(gap) and gap > 0):
         raise ValueError(f"start gap must be a finite length > 0 (W), got {gap!r}")
     b = task.bounds
-    xt = rng.uniform(*b.x_tip, n)
-    th = rng.uniform(*b.theta, n)
+    u = rng.uniform(size=(n, 2))        # a start per row: the first m of n starts are m's
+    xt = b.x_tip[0] + (b.x_tip[1] - b.x_tip[0]) * u[:, 0]
+    th = b.theta[0] + (b.theta[1] - b.theta[0]) * u[:, 1]
     R = rot2(th)                                               # (n, 2, 2)
     tip = R @ np.asarray(task.tip)                             # tip offset in the world
     low = np.einsum("kij,mj->kmi", R, task.peg)[..., 1].min(-1)
