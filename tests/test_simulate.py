@@ -904,6 +904,72 @@ def test_a_stick_slip_transition_at_a_rounding_slip_is_not_a_jam():
     assert res.jam_causes()["no_mode"] == 0
 
 
+def _sym(rows):
+    A = np.array(rows, float)
+    return np.triu(A) + np.triu(A, 1).T
+
+
+def test_a_pivot_on_the_edge_of_its_friction_cone_is_a_motion():
+    """Found by a seeded search over random A on rect AR 6 at μ' = 1, tool frame: the peg
+    slides in the hole on the mouth corner V7 (on its side edge E4) and its corner V3 (on
+    the wall) until V3 unloads.  Under the tool frame the side contact has w_n·t0 ≡ 0, so
+    V3 unloads exactly where w_n·A·w of the side contact vanishes: there the one-contact
+    slide is 0/0, and the sticking solution about V7 keeps |ψ| = μ'φ as it turns (its
+    cone margin stays at rounding size, 1e-13).  It was refused for a margin of
+    −1e-13 after the trial motion, and the rollout stopped as "no consistent mode".  By
+    hand at that pose, and then the rollout pivots on V7 and goes on."""
+    task = rect_task(6.0, 1.0)
+    A = _sym([[1, -0.9305688608958295, -0.9096232116382087],
+              [0, 1.819246847110147, 1.3044806994317155], [0, 0, 1.1786343827500974]])
+    q0 = [0.22121886354133508, 5.843833601926612, -0.02932746282329684]
+    res = simulate(task, A, [q0], record=True)
+    st = list(res.paths[0]["state"])
+    k = len(st) - 1 - st[::-1].index("V7-E4 E4-V3")          # the two-point set's end
+    qt = res.paths[0]["q"][k]
+    push, slides, (phi, margin, t_stick) = _single_modes(task, A, qt, "V7-E4", 1.0)
+    (c,) = parse_state(task, "V7-E4")
+    r, n, _ = contact_geometry(task, c, qt)
+    WN, WT = contact_wrenches(np.array([[r]]), np.array([[n]]))
+    wn, wt = WN[0, 0], WT[0, 0]
+    assert push == 0.0                                         # w_n·t0 ≡ 0 (tool frame)
+    assert abs(wn @ A @ (wn - wt)) < 1e-9 * np.linalg.norm(A)  # the slide is 0/0 there
+    assert phi > 0 and abs(margin) < 1e-9 * phi                # the stick on its cone edge
+    assert st[k + 1] == "V7-E4" and res.reason[0] != "no consistent mode", (st, res.reason)
+    assert res.jam_causes()["no_mode"] == 0
+
+
+def test_a_slip_rising_through_zero_within_the_trial_motion_is_consistent():
+    """Found by the same search: a stiff A (‖A‖ ≈ 1e3) whose corner V4 sticks on the
+    chamfer E7 until the stick reaches its cone edge, located to 1e-11 in the cone
+    margin.  The slide that takes over has a slip of −1.8e-8 there (the location error
+    times ‖A‖·‖w‖²), past the tolerance, though it rises to +1e-6 within the trial
+    motion.  By hand: the slide is loaded, its slip negative by less than a tenth of
+    its rise over the trial motion, and the rollout goes on sliding."""
+    from admlib.simulate.branches import LEAD
+    from admlib.simulate.pairs import expo
+    from admlib.simulate.stepper import EPS
+    task = rect_task(6.0, 1.0)
+    A = _sym([[1, 23.063412101540937, -17.344057495108057],
+              [0, 608.0842826093999, -511.09340100160017], [0, 0, 657.8738148552397]])
+    q0 = [0.4218090514697779, 6.630343452193555, 0.04840968402139616]
+    res = simulate(task, A, [q0], record=True)
+    st = list(res.paths[0]["state"])
+    assert st[:2] == ["E7-V4", "E7-V4"], st
+    assert res.reason[0] != "no consistent mode", (res.reason, res.q_final)
+    # the pose where the pivot reaches its cone edge: the first with a slide of rounding slip
+    for qt in res.paths[0]["q"][1:]:
+        _, slides, (phi, margin, _) = _single_modes(task, A, qt, "E7-V4", 1.0)
+        phi_p, slip_p, t_p = slides[1]
+        if phi_p > 0 and abs(slip_p) < 1e-6:
+            break
+    else:
+        raise AssertionError("no stick-slip transition on the path")
+    qe = expo(qt[None], (EPS * t_p)[None])[0]
+    _, sl, _ = _single_modes(task, A, qe, "E7-V4", 1.0)
+    assert sl[1][0] > 0 and sl[1][1] > 0                       # the slide goes on
+    assert slip_p > -LEAD * (sl[1][1] - slip_p)
+
+
 def _indeterminate():
     """A seeded search for a start on the mouth corner's contact V7-E4 where
     resolve_coulomb finds two consistent modes and one of them is the contact sticking

@@ -36,6 +36,14 @@ __all__ = ["TOL", "END", "resolve", "rest_consistent", "branch_table"]
 
 TOL = 1e-9          # a force or friction margin this far below 0 at the pose still counts
 END = 1e-7          # W: a foot this close to an end of its edge is a vertex-vertex touch
+LEAD = 0.1          # a margin rising through 0 within this share of the trial motion
+FLAT = 1e-12        # a friction margin changing less than this (× its φ) over the trial is flat
+
+
+def _nonneg(m, m_trial, tol):
+    """A margin m at the pose counts as non-negative: ≥ −tol, or rising through zero
+    within the first :data:`LEAD` of the trial motion (m_trial > 0, −m < LEAD·(m_trial − m))."""
+    return (m > -tol) | ((m_trial > 0) & (-m < LEAD * (m_trial - m)))
 
 
 def rest_consistent(A, wn, wt, t0, mu) -> np.ndarray:
@@ -92,10 +100,18 @@ def _consistent(st: Stepper, qc, sets, ncd, stick, sref):
     f_scale = np.maximum(1.0, np.abs(phi).max(1, keepdims=True))
     v_scale = np.maximum(1.0, np.linalg.norm(t, axis=1, keepdims=True))
     tol = TOL * np.where(stick[:, None], f_scale, v_scale)
-    at_q = np.all(~slot | ((phi > -TOL * f_scale) & (fr > -tol)), 1)
     qe = expo(qc, EPS * t)
     _, phe, fre, _ = st.motion(qe, sets, ncd, stick, sref)
-    at_e = np.all(~slot | ((phe > 0) & (fre > 0)), 1)
+    # at the pose: a margin ≥ −TOL·scale, or one that crosses zero within the first
+    # LEAD of the trial motion (the event's location error: a slip of −1.8e-8 rising to
+    # +1.1e-6 under an A with ‖A‖ ≈ 1e3, where the stick margin was located to 1e-11)
+    at_q = np.all(~slot | (_nonneg(phi, phe, TOL * f_scale) & _nonneg(fr, fre, tol)), 1)
+    # after it: strictly positive, or a friction margin that stays at the cone's edge to
+    # rounding (a pivot on the edge of the cone, the same motion as the zero-slip
+    # slide: under the tool frame a side contact has w_n·t0 ≡ 0, and where w_n·A·w = 0
+    # the sticking solution keeps |ψ| = μ'φ exactly as it turns)
+    flat = stick[:, None] & (np.abs(fre) <= tol) & (np.abs(fre - fr) <= FLAT * f_scale)
+    at_e = np.all(~slot | ((phe > 0) & ((fre > 0) | flat)), 1)
     cons = at_q & at_e
     rest = stick & (ncd == 2)
     if rest.any():

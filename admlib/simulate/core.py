@@ -73,7 +73,7 @@ JAM_CAUSES = {"rest": "at rest on two sticking contacts",
               "no_mode": "no consistent mode",
               "no_progress": "events without progress"}
 # bumped whenever the physics or the event logic changes: the rollout cache is keyed by it
-SIM_VERSION = 3      # 3: scale-relative branch tolerances; held twists and rest test from one home (issue 18)
+SIM_VERSION = 4      # 4: margins rising through 0 within the trial motion, pivots on the cone edge (issue 16)
 
 
 class StartError(ValueError):
