@@ -535,6 +535,19 @@ def test_show_writes_figures_only_at_commit(tmp_path, capsys):
     assert len(moved) == 2 and not staging.exists()
 
 
+def test_show_abandoned_before_commit_leaves_no_staging_folder():
+    """A chapter that stops before its last cell leaves no temporary folder behind."""
+    import gc
+    show = F.Show()
+    fig, ax = plt.subplots(figsize=(3, 2))
+    show(fig, "1.2")
+    staging = show.staging
+    assert any(staging.iterdir())
+    del show
+    gc.collect()
+    assert not staging.exists()
+
+
 def test_figure_keys_resolve_to_one_manifest_row():
     assert F.figure("2.1").stem == "fig-2-1-flowchart"
     assert F.figure("vm", "stake").stem == "fig-5-11-vm-stake"

@@ -213,8 +213,11 @@ class Show:
 
     def __init__(self, figures_dir=FIGURES_DIR, shape: str | None = None):
         import tempfile
+        import weakref
         self.figures_dir, self.shape = Path(figures_dir or FIGURES_DIR), shape
         self.staging = Path(tempfile.mkdtemp(prefix="admlib-figures-"))
+        # a notebook that stops before commit() leaves no staging folder behind
+        weakref.finalize(self, shutil.rmtree, self.staging, ignore_errors=True)
 
     def row(self, key: str) -> Row:
         return figure(key, self.shape)
