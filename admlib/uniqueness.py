@@ -36,7 +36,8 @@ from .screws import NOMINAL_FRAMES as FRAMES
 from .screws import nominal_twist
 from .tolerances import PARALLEL
 
-__all__ = ["FRAMES", "nominal_twists", "broadcast_contacts", "applied_wrench", "cone_generators", "cone_distance",
+__all__ = ["wedged", "FRAMES", "nominal_twists", "broadcast_contacts", "applied_wrench",
+           "cone_generators", "cone_distance",
            "rest_margin", "pivot_margin", "uniqueness_margins"]
 
 # Cone generators are parallel (no facet, no pair projection: a duplicated generator at
@@ -182,6 +183,30 @@ def cone_distance(x, E) -> np.ndarray:
         inside |= good & np.all(lam >= 0, -1)
     d_out = np.sqrt(np.maximum(d2, 0.0))
     return np.where(inside, -np.minimum(d_in, nx), d_out)
+
+
+def wedged(wn, wt, nc, mu, tol: float = 1e-9) -> np.ndarray:
+    """Two contacts whose friction cones' four edges positively span the plane's wrenches
+    (K,): every applied wrench is balanced with both contacts inside their cones, so rest
+    is consistent whatever A is (Whitney's wedging: the line between the contacts lies
+    inside both cones).  No admittance can be certified there; only the path that leads
+    there can be changed.  The test: the edges have rank 3 and their one null combination
+    has all coefficients of one sign (each at least ``tol`` of the largest).
+
+    >>> from admlib.motion import contact_wrenches
+    >>> n = np.array([[[1.0, 0.0], [-1.0, 0.0]]])            # two walls facing each other
+    >>> wn, wt = contact_wrenches(np.array([[[-0.5, 0.0], [0.5, 0.0]]]), n)
+    >>> wedged(wn, wt, [2], 0.3).tolist(), wedged(wn, wt, [2], 0.0).tolist()
+    ([True], [False])
+    """
+    E = cone_generators(wn, wt, nc, mu)                            # (K, 4, 3)
+    _, sv, vt = np.linalg.svd(np.swapaxes(E, 1, 2))                # (K, 3, 4)
+    lam = vt[:, -1]                                                # the null combination
+    rank3 = sv[:, -1] > 1e-9 * np.maximum(sv[:, 0], 1e-300)
+    big = np.abs(lam).max(-1, keepdims=True)
+    pos = np.all(lam > tol * big, -1) | np.all(lam < -tol * big, -1)
+    nc = np.broadcast_to(np.asarray(nc), (len(E),))
+    return (nc == 2) & rank3 & pos
 
 
 def rest_margin(A, wn, wt, nc, t0_B, mu) -> np.ndarray:

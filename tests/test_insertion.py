@@ -120,6 +120,27 @@ def test_rest_and_pivot_margins_agree_with_an_lp_enumeration_on_random_contacts(
         assert n > 200 and 20 <= possible <= n - 20, (name, n, possible)
 
 
+def test_wedged_is_rest_under_every_applied_wrench_by_the_lp():
+    """A wedged pair of contacts balances every applied wrench inside both cones (the LP
+    finds rest for each of 24 random wrench directions); a pair that is not wedged leaves
+    some direction unbalanced (its cone lies in a half-space: each direction misses it
+    with probability at least 1/2)."""
+    from admlib.uniqueness import wedged
+    rng = np.random.default_rng(23)
+    wn, wt = _contacts(rng, 60)
+    mu = rng.uniform(0.3, 3.0, (60, 2))
+    wg = wedged(wn, wt, np.full(60, 2), mu)
+    dirs = rng.normal(size=(24, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    for k in range(60):
+        s = [lp_rest(np.eye(3), wn[k], wt[k], -d, mu[k]) for d in dirs]   # F = A⁻¹t0 = −d
+        balanced = all(v is not None and v > TOL for v in s)
+        unbalanced = any(v is None or v < -TOL for v in s)
+        assert (wg[k] and balanced) or (not wg[k] and unbalanced), (k, wg[k], s[:3])
+    assert 10 <= wg.sum() <= 50, wg.sum()
+    assert not wedged(wn[:5], wt[:5], np.ones(5, int), mu[:5]).any()     # one contact
+
+
 def test_rest_at_a_mixed_friction_corner_agrees_with_the_lp():
     """μ' = (0, μ): the frictionless contact carries a normal force at zero slip, and rest
     is a full-dimensional region (docs/theory.md §17.4)."""
@@ -399,3 +420,35 @@ def test_insertion_selection_finds_a_feasible_admittance_from_known_seeds():
     seed_ev = evaluate_insertion(params_from_admittance(np.array(rec["result"]["admittance"]))[None],
                                  prob)
     assert seed_ev.feasible[0] and sel.vm_worst <= seed_ev.worst[0] + 1e-12
+
+
+def test_the_closure_loop_adds_visited_configurations_the_extremals_missed():
+    """Issue 17 item 3: the A selected on the thesis's extremals is simulated from
+    training starts; configurations its paths visit where a margin falls short (here
+    outside the misalignment bounds, where the extremals do not reach) join the
+    constraint set, and the next selection is held to them: it satisfies them, or says
+    infeasible and names them among its binding configurations."""
+    from admlib.selection.closure import close_over_paths
+    from admlib.selection.insertion import InsertionProblem, evaluate_insertion
+    from admlib.screws import params_from_admittance
+    task = rect_task(6, 0.3)
+    an = analyse(task)
+    c = close_over_paths(task, frames=("tool",), train_starts=24, rounds=1, add=16,
+                         select_kw=dict(size=8, maxiter=3, rounds=0, grid=an.constraint))
+    r0 = c.rounds[0]
+    assert r0["status"] == "optimal" and r0["violating"] > 0, r0
+    assert c.added is not None and 0 < len(c.added) <= 16
+    extremal = {(s, tuple(np.round(q, 12))) for s, q in zip(an.constraint.ids, an.constraint.q)}
+    assert not any((s, tuple(np.round(q, 12))) in extremal
+                   for s, q in zip(c.added.ids, c.added.q))
+    # round 0's A violates every added configuration; round 1's is held to them
+    prob = InsertionProblem(task, c.added, an.velocity, ("tool",))
+    a0 = np.array(r0["admittance"])
+    assert evaluate_insertion(params_from_admittance(a0)[None], prob).violation[0] > 0
+    a1 = c.selection.admittance
+    ev1 = evaluate_insertion(params_from_admittance(a1)[None], prob)
+    if c.rounds[1]["status"] == "optimal":
+        assert ev1.feasible[0]
+    else:
+        assert c.status == "infeasible" and c.selection.binding
+    assert len(c.rounds) == 2 and c.rounds[1]["constraint"] == len(an.constraint) + len(c.added)

@@ -38,7 +38,7 @@ from ..uniqueness import FRAMES, nominal_twists, uniqueness_margins
 from .bound import bound_seeds
 from .problem import BOUND_HI, BOUND_LO, INVALID_MARGIN, PARAM_HI, PARAM_LO
 
-__all__ = ["InsertionProblem", "InsertionEvaluation", "evaluate_insertion",
+__all__ = ["InsertionProblem", "InsertionEvaluation", "evaluate_insertion", "worst_rows",
            "select_insertion", "InsertionSelection", "U_MIN"]
 
 U_MIN = 0.01          # default least uniqueness margin (sine of an angle, or radians)
@@ -227,7 +227,7 @@ def _binding(ev: InsertionEvaluation, prob, cs: ConfigSet, n: int = 3):
     return out
 
 
-def _worst_rows(ev, prob, n):
+def worst_rows(ev, prob, n):
     """Indices of the n worst violated configurations (any kind, any frame)."""
     bounds = {"reduction": prob.task.margin_min, "uniqueness": prob.u_min, "force": 0.0}
     score = None
@@ -241,16 +241,20 @@ def _worst_rows(ev, prob, n):
 def select_insertion(task: Task, *, frames=FRAMES, phi_max: float | None = None,
                      u_min: float = U_MIN, seed: int = 1, extra_seeds=None,
                      size: int = 30, maxiter: int = 40, rounds: int = 3,
-                     grid=None) -> InsertionSelection:
+                     grid=None, extra: ConfigSet | None = None,
+                     analysis=None) -> InsertionSelection:
     """Select A for the insertion (module docstring) on the thesis's extremal set, with
     the certification grid checked by exchange.  ``extra_seeds``: admittances (m, 3, 3)
-    known for the task; ``grid``: the check set (default the dense certification grid)."""
+    known for the task; ``grid``: the check set (default the dense certification grid);
+    ``extra``: configurations added to the constraint set (the visited ones of
+    :mod:`admlib.selection.closure`); ``analysis``: the task's :func:`analyse`, if known."""
     timings = {}
     t = time.perf_counter()
-    an = analyse(task)
+    an = analyse(task) if analysis is None else analysis
     grid = certification_grid(task, an.states) if grid is None else grid
     timings["states"] = time.perf_counter() - t
-    prob = InsertionProblem(task, an.constraint, an.velocity, tuple(frames), phi_max, u_min)
+    cons = an.constraint if extra is None or not len(extra) else ConfigSet.concat([an.constraint, extra])
+    prob = InsertionProblem(task, cons, an.velocity, tuple(frames), phi_max, u_min)
     t = time.perf_counter()
     init = [bound_seeds(task, an.velocity, task.mu, seed=seed)]
     if extra_seeds is not None and len(extra_seeds):
@@ -268,10 +272,10 @@ def select_insertion(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         ev_g = evaluate_insertion(p[None], prob, grid)
         timings["grid"] = timings.get("grid", 0.0) + time.perf_counter() - t
         ev_c = evaluate_insertion(p[None], prob)
-        bad = _worst_rows(ev_g, prob, 64)
+        bad = worst_rows(ev_g, prob, 64)
         log.append({"round": rnd, "constraint": len(prob.constraint),
                     "feasible": bool(ev_c.feasible[0]), "vm_worst": float(ev_c.worst[0]),
-                    "grid_violations": int(len(_worst_rows(ev_g, prob, len(grid))))})
+                    "grid_violations": int(len(worst_rows(ev_g, prob, len(grid))))})
         if not len(bad) or rnd == rounds:
             break
         prob.constraint = ConfigSet.concat([prob.constraint,
@@ -279,7 +283,9 @@ def select_insertion(task: Task, *, frames=FRAMES, phi_max: float | None = None,
     ev = evaluate_insertion(p[None], prob)
     status = "optimal" if ev.feasible[0] and log[-1]["grid_violations"] == 0 else "infeasible"
     least = {k: float(np.min(v[0])) for k, v in ev_g.margins.items()}
+    # the binding configurations: of the constraint set where it is violated, else the grid's
+    binding = _binding(ev, prob, prob.constraint) if not ev.feasible[0] else _binding(ev_g, prob, grid)
     return InsertionSelection(status, p, admittance_from_params(p), float(ev.worst[0]),
                               {f: float(ev.vm[0, j].max()) for j, f in enumerate(prob.frames)},
-                              least, log[-1]["grid_violations"], _binding(ev_g, prob, grid),
+                              least, log[-1]["grid_violations"], binding,
                               log, timings, prob.evaluations, tuple(frames), phi_max)

@@ -1,0 +1,189 @@
+"""The insertion selection closed over its own paths (issue 17 item 3; docs/theory.md §17.8).
+
+The certified region is where a path *starts*; the paths themselves leave it.  The
+loop:
+
+1. select A (:func:`admlib.selection.insertion.select_insertion`);
+2. simulate training starts under A in every approach frame (``admlib.simulate``, full
+   Coulomb friction, the pessimistic branch where it is indeterminate), recording every
+   step's pose and held set;
+3. evaluate the selection's margins (error reduction, Coulomb uniqueness, the force
+   bound) at every visited contact configuration, in every frame; the worst violators
+   (at most ``add`` a round) join the constraint set, except wedged ones
+   (:func:`admlib.uniqueness.wedged`: at rest under every A, so no selection can meet
+   them; the configurations on the path there can be);
+4. select again, from the last A, until no training path fails and no visited
+   configuration violates a margin, or ``rounds`` rounds.
+
+Then :func:`validate` simulates fresh starts (another seed stream) and reports the
+success count with the exact (Clopper–Pearson) 95 % upper bound on the failure rate:
+with no failure in n starts it is 1 − 0.05^(1/n), below 0.1 % from n = 2,995.
+
+Training, validation and the rollout sets of chapter 8 draw from separate seed streams
+(``np.random.SeedSequence([seed, STREAM])``), so no start is shared.
+
+>>> round(failure_upper_bound(0, 3000), 6), round(failure_upper_bound(3, 1000), 4)
+(0.000998, 0.0077)
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import beta
+
+from ..configs import ConfigSet
+from ..contact import analyse
+from ..geometry import Task
+from ..uniqueness import FRAMES, wedged
+from .insertion import (InsertionProblem, InsertionSelection, U_MIN, evaluate_insertion,
+                        select_insertion, worst_rows)
+
+__all__ = ["Closure", "Validation", "close_over_paths", "visited_configs", "validate",
+           "failure_upper_bound", "TRAIN_STREAM", "VALIDATION_STREAM"]
+
+TRAIN_STREAM, VALIDATION_STREAM = 17_001, 17_002     # seed streams apart from chapter 8's
+
+
+def failure_upper_bound(failures: int, n: int, level: float = 0.95) -> float:
+    """Exact one-sided upper confidence bound on a failure rate (Clopper–Pearson)."""
+    if n <= 0:
+        return 1.0
+    return 1.0 if failures >= n else float(beta.ppf(level, failures + 1, n - failures))
+
+
+def _starts(task: Task, n: int, seed: int, stream: int) -> np.ndarray:
+    from ..simulate.starts import draw_starts
+    return draw_starts(task, n, np.random.default_rng(np.random.SeedSequence([seed, stream])))
+
+
+def visited_configs(task: Task, res) -> ConfigSet:
+    """Every recorded contact configuration (held set ≠ free) of recorded rollouts, and
+    each path's last (the held set an event chose at the stopping pose, such as a rest
+    on two contacts, is in no step's record), once each (poses rounded to 1e-12), as a
+    constraint set."""
+    ids, qs = [], []
+    for k, pth in enumerate(res.paths):
+        for s, q in [*zip(pth["state"], pth["q"]), (res.states[k][-1], res.q_final[k])]:
+            if s and s != "free":
+                ids.append(s)
+                qs.append(q)
+    if not ids:
+        return None
+    q = np.array(qs, float)
+    key = [f"{s}|{r}" for s, r in zip(ids, map(tuple, np.round(q, 12)))]
+    _, first = np.unique(np.array(key), return_index=True)
+    first = np.sort(first)
+    return ConfigSet.from_ids(task, [ids[i] for i in first], q[first])
+
+
+@dataclass
+class Closure:
+    """What :func:`close_over_paths` found: the last selection, its status (``closed``:
+    no training path failed and no visited configuration violates; ``open``: the rounds
+    ran out; ``infeasible``: the last selection is infeasible on its constraint set),
+    the round log and the configurations added (state, q, use)."""
+
+    status: str
+    selection: InsertionSelection
+    rounds: list
+    added: ConfigSet | None
+    train_starts: int
+    seed: int
+    timings: dict = field(default_factory=dict)
+
+
+def _simulate(task, A, starts, frames, record, max_steps):
+    from ..simulate import simulate
+    return {f: simulate(task, A, starts, nominal_frame=f, record=record, max_steps=max_steps)
+            for f in frames}
+
+
+def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
+                     u_min: float = U_MIN, train_starts: int = 200, seed: int = 1,
+                     rounds: int = 4, add: int = 64, max_steps: int = 20000,
+                     extra_seeds=None, select_kw: dict | None = None,
+                     log=lambda m: None) -> Closure:
+    """The loop of the module doc.  ``extra_seeds``: admittances (m, 3, 3) that start
+    every round's search (with the last round's A); ``select_kw``: passed to
+    :func:`select_insertion` (``size``, ``maxiter``, ``rounds``, ``grid``)."""
+    kw = dict(select_kw or {})
+    timings = {"select": 0.0, "simulate": 0.0, "visited": 0.0}
+    t = time.perf_counter()
+    an = analyse(task)
+    train = _starts(task, train_starts, seed, TRAIN_STREAM)
+    timings["states"] = time.perf_counter() - t
+    known = np.zeros((0, 3, 3)) if extra_seeds is None else np.asarray(extra_seeds, float)
+    added, seeds, out, status = None, known, [], "open"
+    for rnd in range(rounds + 1):
+        t = time.perf_counter()
+        sel = select_insertion(task, frames=frames, phi_max=phi_max, u_min=u_min, seed=seed,
+                               extra_seeds=seeds, extra=added, analysis=an, **kw)
+        timings["select"] += time.perf_counter() - t
+        t = time.perf_counter()
+        res = _simulate(task, sel.admittance, train, frames, True, max_steps)
+        timings["simulate"] += time.perf_counter() - t
+        t = time.perf_counter()
+        fails = {f: int(np.sum(np.asarray(r.outcome) != 0)) for f, r in res.items()}
+        parts = [visited_configs(task, r) for r in res.values()]
+        vis = ConfigSet.concat([p for p in parts if p is not None]) if any(
+            p is not None for p in parts) else None
+        bad, wedge = np.zeros(0, int), np.zeros(0, bool)
+        if vis is not None:
+            prob = InsertionProblem(task, an.constraint, an.velocity, tuple(frames), phi_max, u_min)
+            bad = worst_rows(evaluate_insertion(sel.params[None], prob, vis), prob, len(vis))
+            # a wedged configuration rests under every A: it is not added (no selection
+            # can meet it); the configurations on the way there are
+            wedge = wedged(vis.wn[bad], vis.wt[bad], vis.nc[bad], task.mu)
+        timings["visited"] += time.perf_counter() - t
+        out.append({"round": rnd, "status": sel.status, "vm_worst": sel.vm_worst,
+                    "constraint": int(len(an.constraint) + (len(added) if added is not None else 0)),
+                    "failures": fails, "visited": int(len(vis) if vis is not None else 0),
+                    "violating": int(len(bad)), "wedged": int(wedge.sum()),
+                    "admittance": sel.admittance.tolist()})
+        log(f"round {rnd}: {sel.status}, worst Vm {sel.vm_worst:.4f}, failures "
+            f"{fails}, {out[-1]['visited']} visited, {len(bad)} violating "
+            f"({int(wedge.sum())} wedged)")
+        bad = bad[~wedge]
+        if sel.status == "infeasible":
+            status = "infeasible"
+            break
+        if not len(bad) and not any(fails.values()):
+            status = "closed"
+            break
+        if rnd == rounds or not len(bad):
+            break                    # failures no configuration explains: left open
+        new = vis.subset(bad[:add]).with_use("constraint")
+        added = new if added is None else ConfigSet.concat([added, new])
+        seeds = np.concatenate([sel.admittance[None], known])
+    return Closure(status, sel, out, added, train_starts, seed, timings)
+
+
+@dataclass
+class Validation:
+    """Fresh-start success of one A per frame: ``n``, ``assembled``, outcome counts and
+    the 95 % upper bound on the failure rate."""
+
+    n: int
+    seed: int
+    by_frame: dict
+
+    def passed(self, rate: float = 1e-3) -> bool:
+        return all(v["failure_upper_95"] < rate for v in self.by_frame.values())
+
+
+def validate(task: Task, A, *, frames=FRAMES, n: int = 3000, seed: int = 1,
+             max_steps: int = 20000) -> Validation:
+    """Simulate n fresh validation starts (their own seed stream) in every frame."""
+    from ..simulate import OUTCOMES
+    starts = _starts(task, n, seed, VALIDATION_STREAM)
+    res = _simulate(task, np.asarray(A, float), starts, frames, False, max_steps)
+    by = {}
+    for f, r in res.items():
+        o = np.asarray(r.outcome)
+        ok = int(np.sum(o == 0))
+        by[f] = {"assembled": ok, "outcomes": {k: int(np.sum(o == i)) for i, k in enumerate(OUTCOMES)},
+                 "failure_upper_95": failure_upper_bound(n - ok, n),
+                 "phi_max": float(np.nanmax(r.phi_max)) if len(o) else 0.0}
+    return Validation(n, seed, by)
