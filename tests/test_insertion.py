@@ -18,6 +18,7 @@ from admlib.geometry import Bounds, Task, rect_task
 from admlib.motion import (MODE_JAM, MODE_ONE, MODE_STICK_ONE, MODE_STICK_TWO, contact_wrenches,
                            resolve_coulomb)
 from admlib.records import read_record
+from admlib.selection.insertion import unassembled
 from admlib.uniqueness import (cone_distance, cone_generators, nominal_twists, pivot_margin,
                                rest_margin, uniqueness_margins)
 
@@ -450,5 +451,29 @@ def test_the_closure_loop_adds_visited_configurations_the_extremals_missed():
     if c.rounds[1]["status"] == "optimal":
         assert ev1.feasible[0]
     else:
-        assert c.status == "infeasible" and c.selection.binding
-    assert len(c.rounds) == 2 and c.rounds[1]["constraint"] == len(an.constraint) + len(c.added)
+        assert c.selection.binding and ev1.violation[0] > 0
+    last = c.rounds[-1]
+    assert (c.status == "closed") == (last["certified"] and last["violating"] == 0
+                                      and not any(last["failures"].values()))
+    n0 = len(unassembled(task, an.constraint))
+    assert len(c.rounds) == 2 and c.rounds[1]["constraint"] == n0 + len(c.added)
+
+
+def test_assembled_extremals_are_no_constraint_of_the_insertion_design():
+    """The thesis's extremal set reaches y_T = 0; an insertion is over at y_s.  The
+    realistic RCC (which assembles every start of rect AR 6 μ 0.3 in both frames) fails
+    error reduction only at two extremals below y_s (E4-V3 and E6-V4 at y_T = 0.034,
+    θ = ∓5°, margin −0.022): with them dropped it satisfies every insertion constraint."""
+    from admlib.selection.insertion import InsertionProblem, evaluate_insertion
+    from admlib.screws import params_from_admittance
+    from admlib.simulate.admittances import rcc_admittance
+    task = rect_task(6, 0.3)
+    an = analyse(task)
+    p = params_from_admittance(rcc_admittance(task))[None]
+    full = InsertionProblem(task, an.constraint, an.velocity, ("tool", "world"))
+    ev = evaluate_insertion(p, full)
+    low = np.nonzero(ev.margins["reduction"][0].min(0) < task.margin_min)[0]
+    assert len(low) == 2 and np.all(an.constraint.q[low, 1] <= task.y_assembled)
+    cut = unassembled(task, an.constraint)
+    assert len(cut) == len(an.constraint) - int(np.sum(an.constraint.q[:, 1] <= task.y_assembled))
+    assert evaluate_insertion(p, InsertionProblem(task, cut, an.velocity, ("tool", "world"))).feasible[0]

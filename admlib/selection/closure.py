@@ -12,8 +12,11 @@ loop:
    (at most ``add`` a round) join the constraint set, except wedged ones
    (:func:`admlib.uniqueness.wedged`: at rest under every A, so no selection can meet
    them; the configurations on the path there can be);
-4. select again, from the last A, until no training path fails and no visited
-   configuration violates a margin, or ``rounds`` rounds.
+4. select again, from the last A, until an A is *closed*: certified on the unassembled
+   extremals (:func:`admlib.selection.insertion.unassembled`) and the grid, no training
+   path fails, and no configuration its own paths visit violates a margin; or
+   ``rounds`` rounds.  The configurations added from earlier rounds' paths steer the
+   search, but an A is judged on its own paths, not on poses only an earlier A reached.
 
 Then :func:`validate` simulates fresh starts (another seed stream) and reports the
 success count with the exact (Clopper–Pearson) 95 % upper bound on the failure rate:
@@ -38,7 +41,7 @@ from ..contact import analyse
 from ..geometry import Task
 from ..uniqueness import FRAMES, wedged
 from .insertion import (InsertionProblem, InsertionSelection, U_MIN, evaluate_insertion,
-                        select_insertion, worst_rows)
+                        select_insertion, unassembled, worst_rows)
 
 __all__ = ["Closure", "Validation", "close_over_paths", "visited_configs", "validate",
            "failure_upper_bound", "TRAIN_STREAM", "VALIDATION_STREAM"]
@@ -81,9 +84,13 @@ def visited_configs(task: Task, res) -> ConfigSet:
 @dataclass
 class Closure:
     """What :func:`close_over_paths` found: the last selection, its status (``closed``:
-    no training path failed and no visited configuration violates; ``open``: the rounds
-    ran out; ``infeasible``: the last selection is infeasible on its constraint set),
-    the round log and the configurations added (state, q, use)."""
+    certified on the unassembled extremals and the grid, no training path failed and no
+    configuration its own paths visit violates a margin; ``open``: certified, but the
+    rounds ran out or failures remain that no visited configuration explains;
+    ``infeasible``: the last A is not certified on the extremals), the round log and the
+    configurations added (state, q, use).  The search of a round may be infeasible on
+    the configurations added from earlier rounds' paths while its own A is closed: the
+    closure is judged on the A's own paths."""
 
     status: str
     selection: InsertionSelection
@@ -100,14 +107,40 @@ def _simulate(task, A, starts, frames, record, max_steps):
             for f in frames}
 
 
+def _own_paths(task, ext: InsertionProblem, sel, res) -> dict:
+    """A round's A judged on its own paths: ``certified`` (feasible on the unassembled
+    extremals and the grid), the training ``failures`` per frame, its visited
+    configurations ``vis``, the violating ones ``bad`` (worst first) and which of those
+    are ``wedge``d; ``closed`` when certified, no path failed and none violates."""
+    fails = {f: int(np.sum(np.asarray(r.outcome) != 0)) for f, r in res.items()}
+    parts = [p for p in (visited_configs(task, r) for r in res.values()) if p is not None]
+    vis = ConfigSet.concat(parts) if parts else None
+    bad, wedge = np.zeros(0, int), np.zeros(0, bool)
+    if vis is not None:
+        bad = worst_rows(evaluate_insertion(sel.params[None], ext, vis), ext, len(vis))
+        # a wedged configuration rests under every A: it is not added (no selection
+        # can meet it); the configurations on the way there are
+        wedge = wedged(vis.wn[bad], vis.wt[bad], vis.nc[bad], task.mu)
+    certified = bool(evaluate_insertion(sel.params[None], ext).feasible[0]
+                     and sel.grid_violations == 0)
+    return {"failures": fails, "vis": vis, "visited": int(len(vis) if vis is not None else 0),
+            "bad": bad, "wedge": wedge, "certified": certified,
+            "closed": certified and not len(bad) and not any(fails.values())}
+
+
 def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
                      u_min: float = U_MIN, train_starts: int = 200, seed: int = 1,
                      rounds: int = 4, add: int = 64, max_steps: int = 20000,
-                     extra_seeds=None, select_kw: dict | None = None,
+                     keep: str = "all", extra_seeds=None, select_kw: dict | None = None,
                      log=lambda m: None) -> Closure:
-    """The loop of the module doc.  ``extra_seeds``: admittances (m, 3, 3) that start
-    every round's search (with the last round's A); ``select_kw``: passed to
-    :func:`select_insertion` (``size``, ``maxiter``, ``rounds``, ``grid``)."""
+    """The loop of the module doc.  ``keep``: ``all`` accumulates the added configurations
+    over the rounds; ``current`` keeps only those the last A's paths visited (an active
+    set: a pose an earlier A reached and the last one does not is dropped).
+    ``extra_seeds``: admittances (m, 3, 3) that start every round's search (with the last
+    round's A); ``select_kw``: passed to :func:`select_insertion` (``size``, ``maxiter``,
+    ``rounds``, ``grid``)."""
+    if keep not in ("all", "current"):
+        raise ValueError(f"keep must be 'all' or 'current', got {keep!r}")
     kw = dict(select_kw or {})
     timings = {"select": 0.0, "simulate": 0.0, "visited": 0.0}
     t = time.perf_counter()
@@ -115,6 +148,8 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
     train = _starts(task, train_starts, seed, TRAIN_STREAM)
     timings["states"] = time.perf_counter() - t
     known = np.zeros((0, 3, 3)) if extra_seeds is None else np.asarray(extra_seeds, float)
+    ext = InsertionProblem(task, unassembled(task, an.constraint), an.velocity, tuple(frames),
+                           phi_max, u_min)
     added, seeds, out, status = None, known, [], "open"
     for rnd in range(rounds + 1):
         t = time.perf_counter()
@@ -125,37 +160,25 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         res = _simulate(task, sel.admittance, train, frames, True, max_steps)
         timings["simulate"] += time.perf_counter() - t
         t = time.perf_counter()
-        fails = {f: int(np.sum(np.asarray(r.outcome) != 0)) for f, r in res.items()}
-        parts = [visited_configs(task, r) for r in res.values()]
-        vis = ConfigSet.concat([p for p in parts if p is not None]) if any(
-            p is not None for p in parts) else None
-        bad, wedge = np.zeros(0, int), np.zeros(0, bool)
-        if vis is not None:
-            prob = InsertionProblem(task, an.constraint, an.velocity, tuple(frames), phi_max, u_min)
-            bad = worst_rows(evaluate_insertion(sel.params[None], prob, vis), prob, len(vis))
-            # a wedged configuration rests under every A: it is not added (no selection
-            # can meet it); the configurations on the way there are
-            wedge = wedged(vis.wn[bad], vis.wt[bad], vis.nc[bad], task.mu)
+        rep = _own_paths(task, ext, sel, res)
         timings["visited"] += time.perf_counter() - t
         out.append({"round": rnd, "status": sel.status, "vm_worst": sel.vm_worst,
-                    "constraint": int(len(an.constraint) + (len(added) if added is not None else 0)),
-                    "failures": fails, "visited": int(len(vis) if vis is not None else 0),
-                    "violating": int(len(bad)), "wedged": int(wedge.sum()),
-                    "admittance": sel.admittance.tolist()})
-        log(f"round {rnd}: {sel.status}, worst Vm {sel.vm_worst:.4f}, failures "
-            f"{fails}, {out[-1]['visited']} visited, {len(bad)} violating "
-            f"({int(wedge.sum())} wedged)")
-        bad = bad[~wedge]
-        if sel.status == "infeasible":
-            status = "infeasible"
-            break
-        if not len(bad) and not any(fails.values()):
+                    "constraint": int(len(ext.constraint) + (len(added) if added is not None else 0)),
+                    "certified": rep["certified"], "failures": rep["failures"],
+                    "visited": rep["visited"], "violating": int(len(rep["bad"])),
+                    "wedged": int(rep["wedge"].sum()), "admittance": sel.admittance.tolist()})
+        log(f"round {rnd}: search {sel.status}, certified {rep['certified']}, worst Vm "
+            f"{sel.vm_worst:.4f}, failures {rep['failures']}, {rep['visited']} visited, "
+            f"{len(rep['bad'])} violating ({int(rep['wedge'].sum())} wedged)")
+        if rep["closed"]:
             status = "closed"
             break
+        bad = rep["bad"][~rep["wedge"]]
         if rnd == rounds or not len(bad):
+            status = "open" if rep["certified"] else "infeasible"
             break                    # failures no configuration explains: left open
-        new = vis.subset(bad[:add]).with_use("constraint")
-        added = new if added is None else ConfigSet.concat([added, new])
+        new = rep["vis"].subset(bad[:add]).with_use("constraint")
+        added = new if added is None or keep == "current" else ConfigSet.concat([added, new])
         seeds = np.concatenate([sel.admittance[None], known])
     return Closure(status, sel, out, added, train_starts, seed, timings)
 

@@ -38,7 +38,7 @@ from ..uniqueness import FRAMES, nominal_twists, uniqueness_margins
 from .bound import bound_seeds
 from .problem import BOUND_HI, BOUND_LO, INVALID_MARGIN, PARAM_HI, PARAM_LO
 
-__all__ = ["InsertionProblem", "InsertionEvaluation", "evaluate_insertion", "worst_rows",
+__all__ = ["InsertionProblem", "InsertionEvaluation", "evaluate_insertion", "worst_rows", "unassembled",
            "select_insertion", "InsertionSelection", "U_MIN"]
 
 U_MIN = 0.01          # default least uniqueness margin (sine of an angle, or radians)
@@ -238,6 +238,14 @@ def worst_rows(ev, prob, n):
     return bad[np.argsort(score[bad], kind="stable")][:n]
 
 
+def unassembled(task: Task, cs: ConfigSet) -> ConfigSet:
+    """The configurations of ``cs`` that are not yet assembled, y_T > y_s (docs/theory.md
+    §3): an insertion is over at y_s, so what the motion does below it is no constraint
+    of the insertion design (the thesis's extremal sets reach y_T = 0)."""
+    keep = np.nonzero(cs.q[:, 1] > task.y_assembled)[0]
+    return cs if len(keep) == len(cs) else cs.subset(keep)
+
+
 def select_insertion(task: Task, *, frames=FRAMES, phi_max: float | None = None,
                      u_min: float = U_MIN, seed: int = 1, extra_seeds=None,
                      size: int = 30, maxiter: int = 40, rounds: int = 3,
@@ -251,9 +259,10 @@ def select_insertion(task: Task, *, frames=FRAMES, phi_max: float | None = None,
     timings = {}
     t = time.perf_counter()
     an = analyse(task) if analysis is None else analysis
-    grid = certification_grid(task, an.states) if grid is None else grid
+    grid = unassembled(task, certification_grid(task, an.states) if grid is None else grid)
     timings["states"] = time.perf_counter() - t
-    cons = an.constraint if extra is None or not len(extra) else ConfigSet.concat([an.constraint, extra])
+    cons = unassembled(task, an.constraint)
+    cons = cons if extra is None or not len(extra) else ConfigSet.concat([cons, extra])
     prob = InsertionProblem(task, cons, an.velocity, tuple(frames), phi_max, u_min)
     t = time.perf_counter()
     init = [bound_seeds(task, an.velocity, task.mu, seed=seed)]
