@@ -435,6 +435,7 @@ def test_the_closure_loop_adds_visited_configurations_the_extremals_missed():
     task = rect_task(6, 0.3)
     an = analyse(task)
     c = close_over_paths(task, frames=("tool",), train_starts=24, rounds=1, add=16,
+                         extra_seeds=[np.eye(3)],
                          select_kw=dict(size=8, maxiter=3, rounds=0, grid=an.constraint))
     r0 = c.rounds[0]
     assert r0["status"] == "optimal" and r0["violating"] > 0, r0
@@ -452,9 +453,17 @@ def test_the_closure_loop_adds_visited_configurations_the_extremals_missed():
         assert ev1.feasible[0]
     else:
         assert c.selection.binding and ev1.violation[0] > 0
-    last = c.rounds[-1]
-    assert (c.status == "closed") == (last["certified"] and last["violating"] == 0
-                                      and not any(last["failures"].values()))
+    # every candidate (the rounds' A and the seed) judged on its own paths; the chosen
+    # one is the closed candidate of least worst Vm
+    assert [x["source"] for x in c.candidates] == ["round 0", "round 1", "seed 0"]
+    for x in c.candidates[1:]:
+        assert x["closed"] == (x["certified"] and x["violating"] == 0
+                               and not any(x["failures"].values())), x
+    closed = [x for x in c.candidates if x["closed"]]
+    assert (c.status == "closed") == bool(closed)
+    if closed:
+        best = min(closed, key=lambda x: x["vm_worst"])
+        assert c.chosen == best["source"] and np.allclose(c.admittance, best["admittance"])
     n0 = len(unassembled(task, an.constraint))
     assert len(c.rounds) == 2 and c.rounds[1]["constraint"] == n0 + len(c.added)
 

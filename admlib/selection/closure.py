@@ -16,7 +16,9 @@ loop:
    extremals (:func:`admlib.selection.insertion.unassembled`) and the grid, no training
    path fails, and no configuration its own paths visit violates a margin; or
    ``rounds`` rounds.  The configurations added from earlier rounds' paths steer the
-   search, but an A is judged on its own paths, not on poses only an earlier A reached.
+   search, but an A is judged on its own paths, not on poses only an earlier A reached;
+5. judge the known admittances (``extra_seeds``) on their own paths the same way, and
+   take the closed candidate of least worst Vm.
 
 Then :func:`validate` simulates fresh starts (another seed stream) and reports the
 success count with the exact (Clopper–Pearson) 95 % upper bound on the failure rate:
@@ -37,8 +39,9 @@ import numpy as np
 from scipy.stats import beta
 
 from ..configs import ConfigSet
-from ..contact import analyse
+from ..contact import analyse, certification_grid
 from ..geometry import Task
+from ..screws import params_from_admittance
 from ..uniqueness import FRAMES, wedged
 from .insertion import (InsertionProblem, InsertionSelection, U_MIN, evaluate_insertion,
                         select_insertion, unassembled, worst_rows)
@@ -88,7 +91,9 @@ class Closure:
     configuration its own paths visit violates a margin; ``open``: certified, but the
     rounds ran out or failures remain that no visited configuration explains;
     ``infeasible``: the last A is not certified on the extremals), the round log and the
-    configurations added (state, q, use).  The search of a round may be infeasible on
+    configurations added (state, q, use).  ``candidates``: every round's A and every
+    known admittance judged on its own training paths; ``admittance``: the closed one of
+    least worst Vm (``chosen`` names it), else the last round's.  The search of a round may be infeasible on
     the configurations added from earlier rounds' paths while its own A is closed: the
     closure is judged on the A's own paths."""
 
@@ -99,6 +104,9 @@ class Closure:
     train_starts: int
     seed: int
     timings: dict = field(default_factory=dict)
+    candidates: list = field(default_factory=list)
+    chosen: str = ""
+    admittance: np.ndarray | None = None
 
 
 def _simulate(task, A, starts, frames, record, max_steps):
@@ -107,25 +115,38 @@ def _simulate(task, A, starts, frames, record, max_steps):
             for f in frames}
 
 
-def _own_paths(task, ext: InsertionProblem, sel, res) -> dict:
-    """A round's A judged on its own paths: ``certified`` (feasible on the unassembled
-    extremals and the grid), the training ``failures`` per frame, its visited
-    configurations ``vis``, the violating ones ``bad`` (worst first) and which of those
-    are ``wedge``d; ``closed`` when certified, no path failed and none violates."""
+def _own_paths(task, ext: InsertionProblem, grid: ConfigSet, params, res) -> dict:
+    """An A judged on its own paths: ``certified`` (feasible on the unassembled extremals
+    and the grid), the training ``failures`` per frame, its visited configurations
+    ``vis``, the violating ones ``bad`` (worst first) and which of those are ``wedge``d;
+    ``closed`` when certified, no path failed and none violates; ``vm_worst``."""
+    p = np.asarray(params, float)[None]
     fails = {f: int(np.sum(np.asarray(r.outcome) != 0)) for f, r in res.items()}
-    parts = [p for p in (visited_configs(task, r) for r in res.values()) if p is not None]
+    parts = [v for v in (visited_configs(task, r) for r in res.values()) if v is not None]
     vis = ConfigSet.concat(parts) if parts else None
     bad, wedge = np.zeros(0, int), np.zeros(0, bool)
     if vis is not None:
-        bad = worst_rows(evaluate_insertion(sel.params[None], ext, vis), ext, len(vis))
+        bad = worst_rows(evaluate_insertion(p, ext, vis), ext, len(vis))
         # a wedged configuration rests under every A: it is not added (no selection
         # can meet it); the configurations on the way there are
         wedge = wedged(vis.wn[bad], vis.wt[bad], vis.nc[bad], task.mu)
-    certified = bool(evaluate_insertion(sel.params[None], ext).feasible[0]
-                     and sel.grid_violations == 0)
+    ev = evaluate_insertion(p, ext)
+    certified = bool(ev.feasible[0] and evaluate_insertion(p, ext, grid).feasible[0])
     return {"failures": fails, "vis": vis, "visited": int(len(vis) if vis is not None else 0),
-            "bad": bad, "wedge": wedge, "certified": certified,
+            "bad": bad, "wedge": wedge, "certified": certified, "vm_worst": float(ev.worst[0]),
             "closed": certified and not len(bad) and not any(fails.values())}
+
+
+def _judge_seeds(task, ext, grid, known, train, frames, max_steps) -> list:
+    """The known admittances judged on their own training paths, as the rounds are."""
+    out = []
+    for i, A in enumerate(known):
+        res = _simulate(task, A, train, frames, True, max_steps)
+        rep = _own_paths(task, ext, grid, params_from_admittance(A), res)
+        out.append({"source": f"seed {i}", "admittance": np.asarray(A).tolist(),
+                    **{k: rep[k] for k in ("closed", "certified", "failures", "vm_worst")},
+                    "violating": int(len(rep["bad"]))})
+    return out
 
 
 def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
@@ -150,6 +171,7 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
     known = np.zeros((0, 3, 3)) if extra_seeds is None else np.asarray(extra_seeds, float)
     ext = InsertionProblem(task, unassembled(task, an.constraint), an.velocity, tuple(frames),
                            phi_max, u_min)
+    kw["grid"] = unassembled(task, kw.get("grid") or certification_grid(task, an.states))
     added, seeds, out, status = None, known, [], "open"
     for rnd in range(rounds + 1):
         t = time.perf_counter()
@@ -160,7 +182,7 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         res = _simulate(task, sel.admittance, train, frames, True, max_steps)
         timings["simulate"] += time.perf_counter() - t
         t = time.perf_counter()
-        rep = _own_paths(task, ext, sel, res)
+        rep = _own_paths(task, ext, kw["grid"], sel.params, res)
         timings["visited"] += time.perf_counter() - t
         out.append({"round": rnd, "status": sel.status, "vm_worst": sel.vm_worst,
                     "constraint": int(len(ext.constraint) + (len(added) if added is not None else 0)),
@@ -180,7 +202,20 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         new = rep["vis"].subset(bad[:add]).with_use("constraint")
         added = new if added is None or keep == "current" else ConfigSet.concat([added, new])
         seeds = np.concatenate([sel.admittance[None], known])
-    return Closure(status, sel, out, added, train_starts, seed, timings)
+    t = time.perf_counter()
+    cands = [{"source": f"round {r['round']}", **{k: r[k] for k in (
+        "admittance", "certified", "failures", "violating", "vm_worst")},
+        "closed": i == len(out) - 1 and status == "closed"} for i, r in enumerate(out)]
+    cands += _judge_seeds(task, ext, kw["grid"], known, train, frames, max_steps)
+    timings["seeds"] = time.perf_counter() - t
+    closed = [c for c in cands if c["closed"]]
+    best = min(closed, key=lambda c: c["vm_worst"]) if closed else cands[len(out) - 1]
+    if closed:
+        status = "closed"
+    log(f"chosen: {best['source']} (worst Vm {best['vm_worst']:.4f}; closed: "
+        f"{', '.join(c['source'] for c in closed) or 'none'})")
+    return Closure(status, sel, out, added, train_starts, seed, timings, cands,
+                   best["source"], np.array(best["admittance"]))
 
 
 @dataclass
