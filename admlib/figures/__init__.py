@@ -24,9 +24,10 @@ path per kind of figure.  The package by role:
 - :mod:`~admlib.figures.tables`: the comparison tables (docs/theory.md §12);
 - :mod:`~admlib.figures.findings`: the shape chapters' findings as sentences computed
   from the runs (every number the prose of chapters 3–5 states);
-- :mod:`~admlib.figures.insertion_data`, :mod:`~admlib.figures.insertion_report` and
-  :mod:`~admlib.figures.insertion_plots`: chapter 8, the Monte Carlo rollouts as data,
-  tables and figures (imported as modules; :mod:`admlib.simulate` is the physics and
+- :mod:`~admlib.figures.insertion_data`, :mod:`~admlib.figures.insertion_stats`,
+  :mod:`~admlib.figures.insertion_report`, :mod:`~admlib.figures.insertion_plots` and
+  :mod:`~admlib.figures.insertion_paths`: chapter 8, the Monte Carlo rollouts as data,
+  statistics, tables and figures (imported as modules; :mod:`admlib.simulate` is the physics and
   imports nothing from here);
 - :mod:`~admlib.figures.driver`: ``python -m admlib figures [--recompute] [--smoke]
   [--only NB]`` executes ``notebooks/*.ipynb`` with papermill into ``build/notebooks/``.

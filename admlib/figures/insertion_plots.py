@@ -1,155 +1,144 @@
 """Figures of the insertion chapter (notebooks/08-insertion.ipynb), from the cached
-Monte Carlo rollouts (:mod:`admlib.figures.insertion_data`).
+Monte Carlo rollouts (:mod:`admlib.figures.insertion_data`) and their statistics
+(:mod:`admlib.figures.insertion_stats`): success rates with Wilson intervals, times from
+the first contact, peak forces, the paired comparisons, the engines' agreement start by
+start and the outcome classes.  The path figures are :mod:`admlib.figures.insertion_paths`,
+re-exported here.
 
-The chapter's manifest rows are in :mod:`admlib.figures.manifest` (figs 8.1–8.14); a
+The chapter's manifest rows are in :mod:`admlib.figures.manifest` (figs 8.1–8.17); a
 figure is saved and shown with :class:`admlib.figures.Show` (``show(fig, "8.1")``,
-byte-reproducible PNG and PDF) and an animation written by :func:`save_gif` with
-matplotlib's Pillow writer (GIF frames carry no date either: the same data give the same
-bytes), then shown with ``show(last_frame, "8.9", animation=gif)``.
+byte-reproducible PNG and PDF).  Times are in nominal-speed units (W of nominal travel),
+φ in the units of t = t0 + A·W·φ with a11 = 1.
 
 >>> from admlib.figures import figure
->>> figure("8.9").stem
-'fig-8-9-animation-rect'
+>>> figure("8.16").stem
+'fig-8-16-engines'
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
-from matplotlib.patches import Polygon as _Poly
 
-from ..geometry import peg_world, tip_world
 from .base import plt                       # the backend is chosen there, once
-from .insertion_data import (NAMES, PATH_AR, PATH_MU, MonteCarlo, excursions, failures,
-                             strip_starts)
-from .manifest import figure
+from .insertion_data import ENGINE_NAMES, NAMES, MonteCarlo, excursions
+from .insertion_paths import (COLOR, SHAPE_NAME, animate, plot_excursion_path, plot_failures,
+                              plot_paths, save_gif)
+from .insertion_stats import agreement_table, classes, paired_table, wilson
 
 __all__ = ["COLOR", "save_gif", "plot_success", "plot_times", "plot_force", "plot_paths",
-           "animate", "plot_failures", "plot_excursions", "plot_excursion_path"]
+           "animate", "plot_failures", "plot_excursions", "plot_excursion_path", "plot_paired",
+           "plot_agreement", "plot_outcomes"]
 
-COLOR = {"velocity": "tab:blue", "friction": "tab:orange", "rcc": "tab:green",
-         "identity": "tab:gray"}
-FIXED_STYLE = dict(facecolor="0.85", edgecolor="0.2", lw=0.8)
-SHAPE_NAME = {"rect": "rectangular", "tri": "triangular", "stake": "stake"}
+MARK = {"quasistatic": dict(marker="o", ls="-"), "mujoco": dict(marker="s", ls=":")}
 
 
-def save_gif(anim, key: str, figures_dir, fps: int = 10, dpi: int = 60) -> Path:
-    """``<stem>.gif`` of a chapter-8 figure number (``"8.9"``), with matplotlib's Pillow
-    writer; closes the figure and returns the path."""
-    from matplotlib.animation import PillowWriter
-    stem = figure(key).stem
-    p = Path(figures_dir) / f"{stem}.gif"
-    p.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(p, writer=PillowWriter(fps=fps), dpi=dpi)
-    plt.close(anim._fig)
-    return p
+def _ar_axis(ax, mc):
+    ax.set_xscale("log")
+    ax.set_xticks(mc.ars, [f"{a:g}" for a in mc.ars])
+    ax.minorticks_off()
 
 
-def _wilson(k, n, z=1.96):
-    """95 % Wilson interval of a binomial share."""
-    if n == 0:
-        return np.nan, np.nan
-    p = k / n
-    c = (p + z * z / (2 * n)) / (1 + z * z / n)
-    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return c - h, c + h
-
-
-# ----------------------------------------------------------------------------
-# Rates, times, forces
-# ----------------------------------------------------------------------------
 def plot_success(mc: MonteCarlo, mu: float):
-    """Assembled share against AR, one panel per shape, a line per admittance, with
-    95 % Wilson intervals."""
-    fig, axes = plt.subplots(1, len(mc.shapes), figsize=(10, 3.4), sharey=True, squeeze=False)
-    for ax, shape in zip(axes[0], mc.shapes):
-        for j, k in enumerate(mc.kinds):
-            ars = [a for a in mc.ars if mc.has(shape, a, mu, k)]
-            rows = [mc.row(shape, a, mu, k) for a in ars]
-            y = np.array([100 * r["success_rate"] for r in rows])
-            ci = np.array([_wilson(r["assembled"], r["starts"]) for r in rows]) * 100
-            x = np.array(ars) * (1 + 0.03 * (j - 1.5))
-            err = np.clip([y - ci[:, 0], ci[:, 1] - y], 0, None) if len(ci) else None
-            ax.errorbar(x, y, yerr=err, marker="o",
-                        ms=4, capsize=2, color=COLOR[k], label=NAMES[k])
-        ax.set_xscale("log")
-        ax.set_xticks(mc.ars, [f"{a:g}" for a in mc.ars])
-        ax.minorticks_off()
-        ax.set_title(f"{SHAPE_NAME[shape]}, μ {mu:g}")
-        ax.set_xlabel("aspect ratio L/W")
-    axes[0, 0].set_ylabel("assembled [% of starts]")
+    """Assembled share against AR: a row per nominal frame, a panel per shape, a line per
+    admittance (solid: quasi-static, dotted with squares: MuJoCo), bars 95 % Wilson."""
+    fig, axes = plt.subplots(len(mc.frames), len(mc.shapes), figsize=(10, 3.0 * len(mc.frames) + 0.6),
+                             sharey=True, squeeze=False)
+    nk, ne = len(mc.kinds), len(mc.engines)
+    for i, f in enumerate(mc.frames):
+        for ax, shape in zip(axes[i], mc.shapes):
+            for j, k in enumerate(mc.kinds):
+                for m, e in enumerate(mc.engines):
+                    ars = [a for a in mc.ars if mc.has(shape, a, mu, k, f, e)]
+                    if not ars:
+                        continue
+                    rows = [mc.row(shape, a, mu, k, f, e) for a in ars]
+                    y = np.array([100 * r["success_rate"] for r in rows])
+                    ci = 100 * np.array([wilson(r["assembled"], r["starts"]) for r in rows])
+                    x = np.array(ars) * (1 + 0.025 * (j * ne + m - (nk * ne - 1) / 2))
+                    ax.errorbar(x, y, yerr=np.clip([y - ci[:, 0], ci[:, 1] - y], 0, None),
+                                ms=3.5, capsize=2, color=COLOR[k], lw=1,
+                                marker=MARK[e]["marker"], ls=MARK[e]["ls"],
+                                mfc="white" if e == "mujoco" else COLOR[k],
+                                label=f"{NAMES[k]}, {ENGINE_NAMES[e]}")
+            _ar_axis(ax, mc)
+            ax.set_title(f"{SHAPE_NAME[shape]}, μ {mu:g}, {f} frame", fontsize=9)
+            if i == len(mc.frames) - 1:
+                ax.set_xlabel("aspect ratio L/W")
+        axes[i, 0].set_ylabel("assembled [% of starts]")
     axes[0, 0].set_ylim(-3, 103)
-    axes[0, -1].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    h, lab = axes[0, 0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="lower center", ncol=5, fontsize=6, frameon=False)
+    fig.tight_layout(rect=(0, 0.09, 1, 1))
     return fig
 
 
-def _times(c, which):
-    asm = c["outcome"] == 0
-    t = c["time"] if which == "time" else c["time"] - c["first_contact"]
-    t = t[asm]
+def _tfc(c):
+    t = (c["time"] - c["first_contact"])[c["outcome"] == 0]
     return t[np.isfinite(t)]
 
 
-def plot_times(mc: MonteCarlo, which: str = "time", kinds=("velocity", "friction")):
-    """Distributions of the insertion time of assembled paths (``which``: "time" from
-    the start, or "from_contact"), velocity- vs friction-selected, a panel per shape
-    and μ (each shape on its own time scale); boxes span the quartiles, whiskers 5–95 %,
-    lines the medians."""
+def plot_times(mc: MonteCarlo, frame: str = "tool", engine: str = "quasistatic"):
+    """Time from the first contact to assembly (assembled paths), every admittance, a
+    panel per shape and μ (each shape on its own scale): boxes the quartiles, whiskers
+    5–95 %, lines the medians."""
     fig, axes = plt.subplots(len(mc.mus), len(mc.shapes), figsize=(10, 3.0 * len(mc.mus)),
                              squeeze=False, sharey="col")
-    for i, mu in enumerate(mc.mus):
-        for j, shape in enumerate(mc.shapes):
-            ax = axes[i, j]
-            for m, k in enumerate(kinds):
-                data, pos = [], []
-                for n, a in enumerate(mc.ars):
-                    if mc.has(shape, a, mu, k):
-                        data.append(_times(mc.cols(shape, a, mu, k), which))
-                        pos.append(n + (m - 0.5) * 0.35)
-                keep = [d for d in data if len(d)]
-                if keep:
-                    ax.boxplot(keep, positions=[p for p, d in zip(pos, data) if len(d)], widths=0.3,
-                               whis=(5, 95), showfliers=False, patch_artist=True,
-                               boxprops=dict(facecolor=COLOR[k], alpha=0.5),
-                               medianprops=dict(color="k"))
-                    ax.plot([], [], "s", color=COLOR[k], alpha=0.5, label=NAMES[k])
-            ax.set_xticks(range(len(mc.ars)), [f"{a:g}" for a in mc.ars])
-            ax.set_title(f"{SHAPE_NAME[shape]}, μ {mu:g}", fontsize=9)
-            if i == len(mc.mus) - 1:
-                ax.set_xlabel("aspect ratio L/W")
-        lab = "insertion time" if which == "time" else "time from first contact"
-        axes[i, 0].set_ylabel(f"{lab} [W / nominal speed]", fontsize=8)
-    axes[0, -1].legend(fontsize=7)
-    fig.tight_layout()
-    return fig
-
-
-def plot_force(mc: MonteCarlo):
-    """Per-path peak contact force φ for each admittance, a panel per shape and μ,
-    boxes per AR (log scale; whiskers 5–95 %)."""
-    fig, axes = plt.subplots(len(mc.mus), len(mc.shapes), figsize=(10, 3.0 * len(mc.mus)),
-                             squeeze=False, sharey=True)
     nk = len(mc.kinds)
     for i, mu in enumerate(mc.mus):
         for j, shape in enumerate(mc.shapes):
             ax = axes[i, j]
             for m, k in enumerate(mc.kinds):
+                data, pos = [], []
+                for n, a in enumerate(mc.ars):
+                    if mc.has(shape, a, mu, k, frame, engine):
+                        t = _tfc(mc.cols(shape, a, mu, k, frame, engine))
+                        if len(t):
+                            data.append(t)
+                            pos.append(n + (m - (nk - 1) / 2) * 0.16)
+                if data:
+                    ax.boxplot(data, positions=pos, widths=0.14, whis=(5, 95), showfliers=False,
+                               patch_artist=True, boxprops=dict(facecolor=COLOR[k], alpha=0.55),
+                               medianprops=dict(color="k"))
+                ax.plot([], [], "s", color=COLOR[k], alpha=0.55, label=NAMES[k])
+            ax.set_xticks(range(len(mc.ars)), [f"{a:g}" for a in mc.ars])
+            ax.set_title(f"{SHAPE_NAME[shape]}, μ {mu:g}", fontsize=9)
+            if i == len(mc.mus) - 1:
+                ax.set_xlabel("aspect ratio L/W")
+        axes[i, 0].set_ylabel("time from first contact\n[W / nominal speed]", fontsize=8)
+    axes[0, -1].legend(fontsize=7)
+    fig.suptitle(f"{frame} frame, {ENGINE_NAMES[engine]}", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def plot_force(mc: MonteCarlo, engine: str = "quasistatic"):
+    """Per-path peak contact force φ per admittance: a row per nominal frame, a panel
+    per shape, boxes per AR pooled over μ (log scale; whiskers 5–95 %; paths without
+    contact, peak 0, left out)."""
+    fig, axes = plt.subplots(len(mc.frames), len(mc.shapes), figsize=(10, 3.0 * len(mc.frames)),
+                             squeeze=False, sharey=True)
+    nk = len(mc.kinds)
+    for i, f in enumerate(mc.frames):
+        for j, shape in enumerate(mc.shapes):
+            ax = axes[i, j]
+            for m, k in enumerate(mc.kinds):
                 pos, data = [], []
                 for n, a in enumerate(mc.ars):
-                    if mc.has(shape, a, mu, k):
-                        x = mc.cols(shape, a, mu, k)["phi_max"]
-                        data.append(np.maximum(x[x > 0], 1e-4) if (x > 0).any() else np.array([1e-4]))
-                        pos.append(n + (m - (nk - 1) / 2) * 0.2)
+                    xs = [mc.cols(shape, a, mu, k, f, engine)["phi_max"] for mu in mc.mus
+                          if mc.has(shape, a, mu, k, f, engine)]
+                    x = np.concatenate(xs) if xs else np.array([])
+                    if (x > 0).any():
+                        data.append(x[x > 0])
+                        pos.append(n + (m - (nk - 1) / 2) * 0.16)
                 if data:
-                    ax.boxplot(data, positions=pos, widths=0.17, whis=(5, 95), showfliers=False,
+                    ax.boxplot(data, positions=pos, widths=0.14, whis=(5, 95), showfliers=False,
                                patch_artist=True, boxprops=dict(facecolor=COLOR[k], alpha=0.55),
                                medianprops=dict(color="k"))
                 ax.plot([], [], "s", color=COLOR[k], alpha=0.55, label=NAMES[k])
             ax.set_yscale("log")
             ax.set_xticks(range(len(mc.ars)), [f"{a:g}" for a in mc.ars])
-            ax.set_title(f"{SHAPE_NAME[shape]}, μ {mu:g}", fontsize=9)
-            if i == len(mc.mus) - 1:
+            ax.set_title(f"{SHAPE_NAME[shape]}, {f} frame, μ " + " and ".join(f"{m:g}" for m in mc.mus),
+                         fontsize=9)
+            if i == len(mc.frames) - 1:
                 ax.set_xlabel("aspect ratio L/W")
         axes[i, 0].set_ylabel("peak contact force φ per path", fontsize=8)
     axes[0, -1].legend(fontsize=7)
@@ -157,195 +146,11 @@ def plot_force(mc: MonteCarlo):
     return fig
 
 
-# ----------------------------------------------------------------------------
-# Paths
-# ----------------------------------------------------------------------------
-def _state_colors(states):
-    """A colour per state: free grey, single contacts from tab10, two-point darker."""
-    cmap = plt.get_cmap("tab10")
-    out, n = {"free": "0.6"}, 0
-    for s in states:
-        if s not in out:
-            out[s] = cmap(n % 10) if " " not in s else plt.get_cmap("Dark2")(n % 8)
-            n += 1
-    return out
-
-
-def _window(p, tail=1.0):
-    """Indices of the path from ``tail`` time units before the first contact on."""
-    st = p["state"]
-    first = next((i for i, s in enumerate(st) if s != "free"), len(st) - 1)
-    t0 = p["time"][first] - tail
-    return np.nonzero(p["time"] >= t0)[0]
-
-
-def _draw_path(ax, p, colors, n_pegs=14, bounds=True):
-    """The fixed part, peg outlines along the path coloured by state, the tip's track."""
-    task = p["task"]
-    ax.add_patch(_Poly(task.fixed, closed=True, **FIXED_STYLE))
-    idx = _window(p)
-    q, st = p["q"][idx], [p["state"][i] for i in idx]
-    T = tip_world(task, q)
-    for i in range(len(idx) - 1):
-        ax.plot(T[i:i + 2, 0], T[i:i + 2, 1], color=colors[st[i + 1]], lw=1.6)
-    tt = p["time"][idx]
-    marks = np.unique(np.searchsorted(tt, np.linspace(tt[0], tt[-1], n_pegs)).clip(0, len(idx) - 1))
-    for i in marks:
-        ax.add_patch(_Poly(peg_world(task, q[i]), closed=True, fill=False, lw=0.7,
-                           edgecolor=colors[st[i]], alpha=0.9))
-    if bounds:
-        b = task.bounds
-        ax.axvspan(b.x_tip[0], b.x_tip[1], color="tab:green", alpha=0.05, lw=0)
-    b = task.chamfer_half_width
-    top = max(q[:, 1].max(), 1.0) + 0.5
-    ax.set_xlim(-b - 0.7, b + 0.7)
-    ax.set_ylim(-task.length - 0.8, top)
-    ax.set_aspect("equal")
-    ax.tick_params(labelsize=7)
-
-
-def _legend_states(ax, colors, used):
-    for s in sorted(used, key=lambda s: (s != "free", " " in s, s)):
-        ax.plot([], [], color=colors[s], lw=2, label=s)
-    ax.legend(fontsize=6, loc="lower left", ncol=2, framealpha=0.8)
-
-
-def plot_paths(mc: MonteCarlo, shape: str, ar: float = PATH_AR, mu: float = PATH_MU,
-               kinds=("velocity", "friction")):
-    """Path strips: the same three starts (:func:`strip_starts`) under each kind, the
-    peg drawn along its path from just before the first contact, states coloured."""
-    ks = strip_starts(mc, shape, ar, mu)
-    kinds = [k for k in kinds if mc.has(shape, ar, mu, k)]
-    paths = [[mc.path(shape, ar, mu, k, j) for j in ks] for k in kinds]
-    used = {s for row in paths for p in row for s in p["state"]}
-    colors = _state_colors(sorted(used, key=lambda s: (s != "free", " " in s, s)))
-    fig, axes = plt.subplots(len(kinds), len(ks), figsize=(2.6 * len(ks), 4.2 * len(kinds)),
-                             squeeze=False)
-    for i, k in enumerate(kinds):
-        for j, p in enumerate(paths[i]):
-            ax = axes[i, j]
-            _draw_path(ax, p, colors)
-            tfc = p["time"][-1] - p["time"][_window(p, 0.0)[0]]
-            ax.set_title(f"{NAMES[k]}, start {p['k']}\n{p['outcome']}, {tfc:.1f} from contact",
-                         fontsize=8)
-    _legend_states(axes[0, 0], colors, used)
-    fig.suptitle(f"{SHAPE_NAME[shape]} AR {ar:g}, μ {mu:g}: the peg at 14 instants, "
-                 f"the tip's track coloured by contact state", fontsize=9)
-    fig.tight_layout()
-    return fig
-
-
-def animate(mc: MonteCarlo, shape: str, ar: float = PATH_AR, mu: float = PATH_MU,
-            kinds=("velocity", "friction"), frames: int = 48):
-    """An animation of one start under each kind side by side (the start whose times
-    differ most, :func:`strip_starts`), on one clock from just before the first
-    contact, the peg coloured by its state.  Returns (animation, figure of the last
-    frame)."""
-    from matplotlib.animation import FuncAnimation
-    k = strip_starts(mc, shape, ar, mu)[2]
-    kinds = [x for x in kinds if mc.has(shape, ar, mu, x)]
-    P = [mc.path(shape, ar, mu, x, k) for x in kinds]
-    used = {s for p in P for s in p["state"]}
-    colors = _state_colors(sorted(used, key=lambda s: (s != "free", " " in s, s)))
-    t0 = min(p["time"][_window(p)[0]] for p in P)
-    t1 = max(p["time"][-1] for p in P)
-    clock = np.linspace(t0, t1, frames)
-
-    def build():
-        fig, axes = plt.subplots(1, len(P), figsize=(2.1 * len(P) + 0.3, 4.4), squeeze=False)
-        arts = []
-        for ax, p, x in zip(axes[0], P, kinds):
-            task = p["task"]
-            ax.add_patch(_Poly(task.fixed, closed=True, **FIXED_STYLE))
-            peg = _Poly(peg_world(task, p["q"][0]), closed=True, alpha=0.5)
-            ax.add_patch(peg)
-            track, = ax.plot([], [], "k-", lw=0.8)
-            title = ax.set_title("title\ntime", fontsize=8)      # two lines, for the layout
-            b = task.chamfer_half_width
-            ax.set_xlim(-b - 0.7, b + 0.7)
-            ax.set_ylim(-task.length - 0.8, max(p["q"][_window(p), 1].max(), 1.0) + 0.5)
-            ax.set_aspect("equal")
-            ax.tick_params(labelsize=6)
-            arts.append((p, x, peg, track, title))
-        fig.tight_layout()
-        return fig, arts
-
-    def draw(arts, t):
-        for p, x, peg, track, title in arts:
-            i = min(int(np.searchsorted(p["time"], t, side="right")) - 1, len(p["time"]) - 1)
-            i = max(i, 0)
-            peg.set_xy(peg_world(p["task"], p["q"][i]))
-            peg.set_facecolor(colors[p["state"][i]])
-            T = tip_world(p["task"], p["q"][_window(p)[0]:i + 1])
-            track.set_data(T[:, 0], T[:, 1])
-            done = p["outcome"] if t >= p["time"][-1] else p["state"][i]
-            title.set_text(f"{NAMES[x]}, start {p['k']}\nt = {t - t0:5.1f}: {done}")
-        return []
-
-    fig, arts = build()
-    anim = FuncAnimation(fig, lambda n: draw(arts, clock[n]), frames=frames, blit=False)
-    last, arts2 = build()
-    draw(arts2, clock[-1])
-    return anim, last
-
-
-def plot_failures(mc: MonteCarlo, n: int = 4):
-    """Failed paths of certified admittances: those that never left the bounds first,
-    then one per shape of those that left them; each with its start and why."""
-    F = failures(mc, places=True)
-    inb = [f for f in F if not f["left"]]
-    rest = [f for f in F if f["left"]]
-    pick = inb[:n]
-    for shape in mc.shapes:          # the most tilted of each shape, then of each place
-        cand = [f for f in rest if f["task"][0] == shape and f not in pick]
-        if cand and len(pick) < n:
-            pick.append(max(cand, key=lambda f: f["theta_max"]))
-    for place in dict.fromkeys(f["place"] for f in rest):
-        cand = [f for f in rest if f["place"] == place and f not in pick]
-        if cand and len(pick) < n and all(p["place"] != place for p in pick):
-            pick.append(max(cand, key=lambda f: f["theta_max"]))
-    for f in rest:
-        if len(pick) >= n:
-            break
-        if f not in pick:
-            pick.append(f)
-    if not pick:
-        fig, ax = plt.subplots(figsize=(6, 1.6))
-        ax.text(0.5, 0.5, "no path of a certified admittance failed", ha="center", va="center")
-        ax.axis("off")
-        return fig
-    paths = [mc.path(*f["task"], f["kind"], f["start"]) for f in pick]
-    used = {s for p in paths for s in p["state"]}
-    colors = _state_colors(sorted(used, key=lambda s: (s != "free", " " in s, s)))
-    fig, axes = plt.subplots(1, len(pick), figsize=(2.8 * len(pick), 5.0), squeeze=False)
-    for ax, f, p in zip(axes[0], pick, paths):
-        _draw_path(ax, p, colors)
-        q0 = mc.starts(*f["task"])[f["start"]]
-        s, a, m = f["task"]
-        ax.set_title(f"{s} AR {a:g} μ {m:g}, {NAMES[f['kind']]}\nstart {f['start']}: "
-                     f"x {q0[0]:.2f}, y {q0[1]:.2f}, θ {np.degrees(q0[2]):.2f}°\n{f['outcome']}"
-                     f" ({f['reason'] or '—'}) {_where(f)}\n"
-                     f"{'left' if f['left'] else 'inside'} the bounds, peak |θ| "
-                     f"{np.degrees(f['theta_max']):.1f}°", fontsize=7)
-    _legend_states(axes[0, 0], colors, used)
-    fig.tight_layout()
-    return fig
-
-
-def _where(f):
-    """Where a failed path stopped (:meth:`MonteCarlo.places`) and in which state: the
-    held one, or 'on touching' when it jammed as it met a contact from free flight (no
-    consistent held set there)."""
-    if f.get("place") == "before any contact":
-        return "before any contact"
-    st = "on touching" if f["last_state"] == "free" else f"in {f['last_state']}"
-    return f"{st}\n{f.get('place', '')}"
-
-
-def plot_excursions(mc: MonteCarlo):
-    """Left: the share of paths leaving the certified bounds per shape and admittance
-    (all AR and μ).  Right: the peak |θ| of every path per admittance, with the θ bound."""
-    E = excursions(mc)
+def plot_excursions(mc: MonteCarlo, frame: str = "tool"):
+    """Left: the share of quasi-static paths leaving the certified bounds per shape and
+    admittance (all AR and μ).  Right: the peak |θ| of every path per admittance, with
+    the θ bound."""
+    E = excursions(mc, frame)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.6))
     nk = len(mc.kinds)
     for m, k in enumerate(mc.kinds):
@@ -353,14 +158,15 @@ def plot_excursions(mc: MonteCarlo):
         for shape in mc.shapes:
             e = [x for x in E if x["kind"] == k and x["task"][0] == shape]
             ys.append(100 * sum(x["left"] * x["n"] for x in e) / max(sum(x["n"] for x in e), 1))
-        a1.bar(np.arange(len(mc.shapes)) + (m - (nk - 1) / 2) * 0.2, ys, 0.2, color=COLOR[k],
+        a1.bar(np.arange(len(mc.shapes)) + (m - (nk - 1) / 2) * 0.16, ys, 0.16, color=COLOR[k],
                label=NAMES[k])
     a1.set_xticks(range(len(mc.shapes)), [SHAPE_NAME[s] for s in mc.shapes])
     a1.set_ylabel("paths leaving the bounds [%]")
     a1.set_ylim(0, 105)
     a1.legend(fontsize=7)
-    data = [np.degrees(np.concatenate([mc.cols(*t, k)["theta_max"] for t in mc.tasks()
-                                       if mc.has(*t, k)])) for k in mc.kinds]
+    a1.set_title(f"{frame} frame, quasi-static", fontsize=9)
+    data = [np.degrees(np.concatenate([mc.cols(*t, k, frame)["theta_max"] for t in mc.tasks()
+                                       if mc.has(*t, k, frame)])) for k in mc.kinds]
     bp = a2.boxplot(data, whis=(5, 95), showfliers=True, patch_artist=True,
                     flierprops=dict(marker=".", ms=2, alpha=0.3), medianprops=dict(color="k"))
     for patch, k in zip(bp["boxes"], mc.kinds):
@@ -368,7 +174,7 @@ def plot_excursions(mc: MonteCarlo):
         patch.set_alpha(0.55)
     th = E[0]["theta_bound"] if E else 5.0
     a2.axhline(th, color="crimson", ls="--", lw=1, label=f"θ bound {th:g}°")
-    a2.set_xticks(range(1, nk + 1), [NAMES[k] for k in mc.kinds], fontsize=8)
+    a2.set_xticks(range(1, nk + 1), [NAMES[k] for k in mc.kinds], fontsize=7)
     a2.set_ylim(0, None)
     a2.set_ylabel("peak |θ| along the path [°]")
     a2.legend(fontsize=7)
@@ -376,54 +182,95 @@ def plot_excursions(mc: MonteCarlo):
     return fig
 
 
-def plot_excursion_path(mc: MonteCarlo, kind: str = "velocity"):
-    """The path of a kind that goes furthest past the θ bound and still assembles (else
-    the furthest of any outcome): the peg along the path, and θ(t), x_T(t) against the
-    bounds."""
-    best = None
-    for t in mc.tasks():
-        if not mc.has(*t, kind):
-            continue
-        c = mc.cols(*t, kind)
-        for want in (c["outcome"] == 0, np.ones_like(c["left_bounds"])):
-            m = c["left_bounds"] & want
-            if m.any():
-                j = int(np.argmax(np.where(m, c["theta_max"], -1)))
-                key = (bool(want[j]) and c["outcome"][j] == 0, c["theta_max"][j])
-                if best is None or key > best[0]:
-                    best = (key, t, j)
-                break
-    if best is None:
-        fig, ax = plt.subplots(figsize=(6, 1.6))
-        ax.text(0.5, 0.5, f"no {NAMES[kind]} path left the bounds", ha="center", va="center")
-        ax.axis("off")
-        return fig
-    _, t, j = best
-    p = mc.path(*t, kind, j)
-    colors = _state_colors(sorted(set(p["state"]), key=lambda s: (s != "free", " " in s, s)))
-    fig = plt.figure(figsize=(10, 4.4))
-    ax0 = fig.add_subplot(1, 3, 1)
-    _draw_path(ax0, p, colors)
-    _legend_states(ax0, colors, set(p["state"]))
-    ax0.set_title(f"{t[0]} AR {t[1]:g} μ {t[2]:g}, {NAMES[kind]}\nstart {j}: {p['outcome']}",
-                  fontsize=8)
-    idx = _window(p)
-    tt = p["time"][idx] - p["time"][idx[0]]
-    b = p["task"].bounds
-    ax1 = fig.add_subplot(1, 3, (2, 3))
-    ax1.plot(tt, np.degrees(p["q"][idx, 2]), color="tab:blue", label="θ [°]")
-    ax1.axhspan(np.degrees(b.theta[0]), np.degrees(b.theta[1]), color="tab:blue", alpha=0.08,
-                label="θ bounds")
-    ax1.set_xlabel("time from one unit before the first contact [W / nominal speed]")
-    ax1.set_ylabel("θ [°]")
-    ax2 = ax1.twinx()
-    ax2.grid(False)
-    ax2.plot(tt, tip_world(p["task"], p["q"][idx])[:, 0], color="tab:red", label="x_T [W]")
-    ax2.axhline(b.x_tip[1], color="tab:red", ls=":", lw=1)
-    ax2.axhline(b.x_tip[0], color="tab:red", ls=":", lw=1, label="x_T bounds")
-    ax2.set_ylabel("x_T [W]")
-    h1, l1 = ax1.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax1.legend(h1 + h2, l1 + l2, fontsize=7, loc="best")
+def plot_paired(mc: MonteCarlo, engine: str = "quasistatic"):
+    """The velocity-selected A against each other admittance on the same starts: per
+    task (rows of a panel) the starts only the velocity-selected A assembles (left,
+    negative) and only the other (right), a panel per frame and other kind; a star marks
+    an exact McNemar p < 0.05."""
+    P = [r for r in paired_table(mc) if r["engine"] == engine]
+    others = list(dict.fromkeys(r["kind"] for r in P)) or ["friction"]
+    tasks = mc.tasks()
+    fig, axes = plt.subplots(len(mc.frames), len(others), squeeze=False, sharey=True,
+                             figsize=(2.4 * len(others) + 1.4, 0.22 * len(tasks) * len(mc.frames) + 1.4))
+    y = np.arange(len(tasks))
+    for i, f in enumerate(mc.frames):
+        for j, k in enumerate(others):
+            ax = axes[i, j]
+            cell = {r["task"]: r for r in P if (r["frame"], r["kind"]) == (f, k)}
+            a = np.array([-cell[t]["only_a"] if t in cell else 0 for t in tasks])
+            b = np.array([cell[t]["only_b"] if t in cell else 0 for t in tasks])
+            ax.barh(y, a, color=COLOR["velocity"], height=0.7)
+            ax.barh(y, b, color=COLOR[k], height=0.7)
+            for n, t in enumerate(tasks):
+                if t in cell and cell[t]["p"] < 0.05:         # at the end of the longer bar
+                    right = b[n] >= -a[n]
+                    ax.text(b[n] + 0.5 if right else a[n] - 0.5, n, "*", va="center",
+                            ha="left" if right else "right", fontsize=7)
+            ax.axvline(0, color="k", lw=0.6)
+            lim = 1.2 * max(1, np.abs(a).max(initial=0), b.max(initial=0))
+            ax.set_xlim(-lim, lim)
+            ax.set_title(f"vs {NAMES[k]}, {f} frame", fontsize=8)
+            ax.tick_params(labelsize=6)
+            if i == len(mc.frames) - 1:
+                ax.set_xlabel("starts: ← only velocity-selected | only the other →", fontsize=7)
+        axes[i, 0].set_yticks(y, [f"{t[0]} AR {t[1]:g} μ {t[2]:g}" for t in tasks], fontsize=6)
+    axes[0, 0].invert_yaxis()
+    fig.tight_layout()
+    return fig
+
+
+def plot_agreement(mc: MonteCarlo):
+    """The engines start by start: for each task (rows) and admittance × frame (columns)
+    the share of the shared starts whose outcome differs between the quasi-static
+    simulator and MuJoCo, in %, the cells above 2 % outlined."""
+    G = agreement_table(mc)
+    tasks = mc.tasks()
+    cols = [(k, f) for k in mc.kinds for f in mc.frames]
+    M = np.full((len(tasks), len(cols)), np.nan)
+    for g in G:
+        M[tasks.index(g["task"]), cols.index((g["kind"], g["frame"]))] = 100 * g["differ_outcome"] / g["n"]
+    fig, ax = plt.subplots(figsize=(1.0 * len(cols) + 2.2, 0.3 * len(tasks) + 1.6))
+    top = max(10.0, float(np.nanmax(M)) if G else 10.0)
+    cmap = plt.get_cmap("Reds").with_extremes(bad="0.92")
+    im = ax.imshow(np.ma.masked_invalid(M), cmap=cmap, vmin=0, vmax=top, aspect="auto")
+    for (r, c), v in np.ndenumerate(M):
+        if np.isfinite(v):
+            ax.text(c, r, f"{v:.0f}", ha="center", va="center", fontsize=6,
+                    color="white" if v > top / 2 else "black")
+            if v > 2.0:
+                ax.add_patch(plt.Rectangle((c - 0.5, r - 0.5), 1, 1, fill=False, lw=1.0, ec="k"))
+        else:
+            ax.text(c, r, "not run", ha="center", va="center", fontsize=5, color="0.4")
+    ax.set_xticks(range(len(cols)), [f"{NAMES[k]}\n{f}" for k, f in cols], fontsize=6)
+    ax.set_yticks(range(len(tasks)), [f"{t[0]} AR {t[1]:g} μ {t[2]:g}" for t in tasks], fontsize=6)
+    ax.grid(False)
+    fig.colorbar(im, ax=ax, label="ending differently [%]", shrink=0.8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_outcomes(mc: MonteCarlo):
+    """The outcome classes (jams by cause) per admittance, frame and engine, pooled over
+    the tasks: stacked shares of the paths."""
+    groups = [(e, f, k) for e in mc.engines for f in mc.frames for k in mc.kinds
+              if any(mc.has(*t, k, f, e) for t in mc.tasks())]
+    counts = []
+    for e, f, k in groups:
+        c = np.concatenate([classes(mc.cols(*t, k, f, e)) for t in mc.tasks() if mc.has(*t, k, f, e)])
+        counts.append({v: int(np.sum(c == v)) / len(c) for v in set(c)})
+    names = sorted({v for c in counts for v in c}, key=lambda v: (v != "assembled", v))
+    cmap = plt.get_cmap("tab10")
+    fig, ax = plt.subplots(figsize=(10, 4.6))
+    x = np.arange(len(groups))
+    bottom = np.zeros(len(groups))
+    for n, v in enumerate(names):
+        h = np.array([100 * c.get(v, 0.0) for c in counts])
+        ax.bar(x, h, 0.75, bottom=bottom, color="0.85" if v == "assembled" else cmap(n % 10), label=v)
+        bottom += h
+    ax.set_xticks(x, [f"{NAMES[k]}, {f}, {ENGINE_NAMES[e]}" for e, f, k in groups], fontsize=6,
+                  rotation=90)
+    ax.set_ylabel("paths [%]")
+    ax.set_ylim(0, 100)
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
     return fig

@@ -112,21 +112,26 @@ def manifest_rows() -> list[Row]:
 def _insertion_rows() -> list[Row]:
     """Chapter 8 (notebooks/08-insertion): figures of the Monte Carlo rollouts."""
     nb, ro = "08-insertion", "data/rollouts"
-    out = [("success-mu03", "assembled share vs AR, each shape and admittance, μ 0.3"),
-           ("success-mu07", "assembled share vs AR, each shape and admittance, μ 0.7"),
-           ("times", "insertion-time distributions, velocity- vs friction-selected"),
-           ("times-from-contact", "time from the first contact, velocity- vs friction-selected"),
-           ("force", "peak contact force against the admittance type"),
-           ("paths-rect", "path strips, rect AR 6 μ 0.3 (states coloured)"),
-           ("paths-tri", "path strips, tri AR 6 μ 0.3 (states coloured)"),
-           ("paths-stake", "path strips, stake AR 6 μ 0.3 (states coloured)"),
+    out = [("success-mu03", "assembled share vs AR with 95 % Wilson intervals, each shape, "
+                            "admittance, nominal frame and engine, μ 0.3"),
+           ("success-mu07", "assembled share vs AR with 95 % Wilson intervals, each shape, "
+                            "admittance, nominal frame and engine, μ 0.7"),
+           ("times-tool", "time from the first contact, every admittance, tool frame"),
+           ("times-world", "time from the first contact, every admittance, world frame"),
+           ("force", "peak contact force per admittance and nominal frame"),
+           ("paths-rect", "path strips, rect AR 6 μ 0.3, tool frame (states coloured)"),
+           ("paths-tri", "path strips, tri AR 6 μ 0.3, tool frame (states coloured)"),
+           ("paths-stake", "path strips, stake AR 6 μ 0.3, tool frame (states coloured)"),
            ("animation-rect", "an insertion of the rect peg, animated (the PNG is its last frame)"),
            ("animation-tri", "an insertion of the tri peg, animated (the PNG is its last frame)"),
            ("animation-stake", "an insertion of the stake peg, animated (the PNG is its last "
                                "frame)"),
            ("failures", "failed paths of certified admittances: start, path, why"),
            ("excursions", "how often and how far paths leave the certified bounds"),
-           ("excursion-path", "a path that leaves the bounds: θ(t) and x_T(t)")]
+           ("excursion-path", "a path that leaves the bounds: θ(t) and x_T(t)"),
+           ("paired", "the velocity-selected A against each other admittance, start by start"),
+           ("engines", "quasi-static simulator against MuJoCo, start by start"),
+           ("outcomes", "outcomes and jam causes per admittance, frame and engine")]
     return [Row(f"8.{k + 1}", f"fig-8-{k + 1}-{slug}", nb,
                 f"{ro}, data/runs" if slug == "failures" else ro, cap)
             for k, (slug, cap) in enumerate(out)]
