@@ -520,3 +520,21 @@ def test_rest_at_a_mixed_friction_corner_against_a_linear_programme():
             n_other += 1
             assert m.mode[0, 0] != MODE_JAM
     assert n_rest > 20 and n_other > 20
+
+
+@pytest.mark.parametrize("mu", [0.3, 1.0, 3.0])
+def test_the_full_coulomb_problem_always_has_a_mode(mu):
+    """The simulator's jam cause "no consistent mode" (Painlevé's case) never occurred in
+    the 180,000 quasi-static rollouts of chapter 8.  With rest (t = 0) and the pivots
+    among the modes, the quasi-static Coulomb problem of a positive-definite A has at
+    least one consistent mode: checked on random contacts, loaded or not, one and two at
+    a time, at friction up to 3."""
+    rng = np.random.default_rng(41)
+    A = _random_A(rng, 8)
+    wn, wt, nc = _random_contacts(rng, 500)
+    t0 = rng.normal(size=(500, 3))
+    t0 /= np.linalg.norm(t0, axis=1, keepdims=True)
+    m = resolve_coulomb(A, wn, wt, nc, t0, mu)
+    assert np.all(m.count >= 1), np.argwhere(m.count == 0)[:5]
+    assert np.any(m.count >= 2)                  # indeterminate cases are among them
+    assert np.any(m.mode == MODE_JAM)
