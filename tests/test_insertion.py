@@ -461,9 +461,9 @@ def test_the_closure_loop_adds_visited_configurations_the_extremals_missed():
                                and not any(x["failures"].values())), x
     closed = [x for x in c.candidates if x["closed"]]
     assert (c.status == "closed") == bool(closed)
-    if closed:
-        best = min(closed, key=lambda x: x["vm_worst"])
-        assert c.chosen == best["source"] and np.allclose(c.admittance, best["admittance"])
+    best = (min(closed, key=lambda x: x["vm_worst"]) if closed else
+            min(c.candidates, key=lambda x: (sum(x["failures"].values()), x["vm_worst"])))
+    assert c.chosen == best["source"] and np.allclose(c.admittance, best["admittance"])
     n0 = len(unassembled(task, an.constraint))
     assert len(c.rounds) == 2 and c.rounds[1]["constraint"] == n0 + len(c.added)
 

@@ -18,7 +18,8 @@ loop:
    ``rounds`` rounds.  The configurations added from earlier rounds' paths steer the
    search, but an A is judged on its own paths, not on poses only an earlier A reached;
 5. judge the known admittances (``extra_seeds``) on their own paths the same way, and
-   take the closed candidate of least worst Vm.
+   take the closed candidate of least worst Vm (with none closed: the candidate with the
+   fewest training failures, then the least worst Vm).
 
 Then :func:`validate` simulates fresh starts (another seed stream) and reports the
 success count with the exact (Clopper–Pearson) 95 % upper bound on the failure rate:
@@ -93,7 +94,7 @@ class Closure:
     ``infeasible``: the last A is not certified on the extremals), the round log and the
     configurations added (state, q, use).  ``candidates``: every round's A and every
     known admittance judged on its own training paths; ``admittance``: the closed one of
-    least worst Vm (``chosen`` names it), else the last round's.  The search of a round may be infeasible on
+    least worst Vm (``chosen`` names it), else the one with the fewest training failures.  The search of a round may be infeasible on
     the configurations added from earlier rounds' paths while its own A is closed: the
     closure is judged on the A's own paths."""
 
@@ -209,7 +210,10 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
     cands += _judge_seeds(task, ext, kw["grid"], known, train, frames, max_steps)
     timings["seeds"] = time.perf_counter() - t
     closed = [c for c in cands if c["closed"]]
-    best = min(closed, key=lambda c: c["vm_worst"]) if closed else cands[len(out) - 1]
+    # the closed candidate of least worst Vm; with none closed, the one that failed the
+    # fewest training paths (then the least worst Vm), so a worse last round is not taken
+    best = (min(closed, key=lambda c: c["vm_worst"]) if closed else
+            min(cands, key=lambda c: (sum(c["failures"].values()), c["vm_worst"])))
     if closed:
         status = "closed"
     log(f"chosen: {best['source']} (worst Vm {best['vm_worst']:.4f}; closed: "
