@@ -187,7 +187,8 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         timings["visited"] += time.perf_counter() - t
         out.append({"round": rnd, "status": sel.status, "vm_worst": sel.vm_worst,
                     "constraint": int(len(ext.constraint) + (len(added) if added is not None else 0)),
-                    "certified": rep["certified"], "failures": rep["failures"],
+                    "certified": rep["certified"], "closed": rep["closed"],
+                    "failures": rep["failures"],
                     "visited": rep["visited"], "violating": int(len(rep["bad"])),
                     "wedged": int(rep["wedge"].sum()), "admittance": sel.admittance.tolist()})
         log(f"round {rnd}: search {sel.status}, certified {rep['certified']}, worst Vm "
@@ -205,8 +206,8 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         seeds = np.concatenate([sel.admittance[None], known])
     t = time.perf_counter()
     cands = [{"source": f"round {r['round']}", **{k: r[k] for k in (
-        "admittance", "certified", "failures", "violating", "vm_worst")},
-        "closed": i == len(out) - 1 and status == "closed"} for i, r in enumerate(out)]
+        "admittance", "certified", "closed", "failures", "violating", "vm_worst")}}
+        for r in out]
     cands += _judge_seeds(task, ext, kw["grid"], known, train, frames, max_steps)
     timings["seeds"] = time.perf_counter() - t
     closed = [c for c in cands if c["closed"]]
