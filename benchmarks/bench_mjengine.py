@@ -38,7 +38,9 @@ SETTINGS = {
     "hard (d 0.99-0.9999, ζ 1)": dict(dmin=0.99, dmax=0.9999, dampratio=1.0),
     "d 0.99": dict(dmin=0.99, dmax=0.99),
     "soft (d 0.5, τ 5h, ζ 1)": dict(dmin=0.5, dmax=0.5, timeconst_steps=5.0, dampratio=1.0),
-    "impratio 1": dict(impratio=1.0),
+    "impratio 10 (the first default)": dict(impratio=10.0),
+    "impratio 1000": dict(impratio=1000.0),
+    "no overlap at reflex vertices": dict(reach=0.0),
     "tolerance 1e-12": dict(tolerance=1e-12),
     "tolerance 1e-8": dict(tolerance=1e-8),
 }

@@ -12,6 +12,7 @@ from admlib.simulate.admittances import admittance
 from admlib.simulate.core import StartError
 from admlib.simulate.mjengine import (convex_pieces, free_twist, nominal_twist_body,
                                       simulate_mujoco)
+from admlib.simulate.mjmodel import MjSettings, build_mjcf, collision_pieces, reflex_vertices
 
 pytest.importorskip("mujoco")
 
@@ -38,6 +39,63 @@ def test_convex_pieces_union_is_the_fixed_part(shape, ar):
     assert U.area == pytest.approx(F.area, rel=1e-12)
     assert U.symmetric_difference(F).area < 1e-12 * F.area
     assert sum(Polygon(p).area for p in pieces) == pytest.approx(F.area, rel=1e-12)  # no overlap
+
+
+@pytest.mark.parametrize("shape,ar", [("rect", 6), ("tri", 6), ("stake", 2), ("stake", 6), ("stake", 12)])
+def test_collision_pieces_cover_the_fixed_part_and_leave_no_seam_at_a_reflex_vertex(shape, ar):
+    """Union the fixed part; at each reflex vertex only the two incident edges' pieces
+    meet it, each extended along its edge's line past the vertex."""
+    fixed = make_task(shape, ar).fixed
+    pieces = collision_pieces(fixed)
+    F = Polygon(fixed)
+    for p in pieces:
+        P = Polygon(p)
+        assert P.is_valid and P.convex_hull.area == pytest.approx(P.area, rel=1e-12)
+        assert P.difference(F).area < 1e-12 * F.area                         # inside
+    assert unary_union([Polygon(p) for p in pieces]).symmetric_difference(F).area < 1e-12 * F.area
+    rv = reflex_vertices(fixed)
+    assert rv
+    for a, v, c in rv:
+        near = [Polygon(p) for p in pieces if Polygon(p).distance(Polygon([v, v + 1e-3, v - [1e-3, -1e-3]])) < 1e-3]
+        assert len(near) == 2
+        for e0 in (a, c):
+            u = (v - e0) / np.linalg.norm(v - e0)
+            past = v + 0.05 * u                 # on the edge's line, beyond the vertex
+            assert any(P.exterior.distance(_pt(past)) < 1e-12 for P in near)
+
+
+def _pt(x):
+    from shapely.geometry import Point
+    return Point(*map(float, x))
+
+
+def test_no_contact_normal_at_a_taper_corner_is_a_seam_normal():
+    """The stake AR 6 peg tip at the hole's wall-to-taper corner (MuJoCo's stopping pose
+    of a start that jammed on the partition's seam): every contact normal MuJoCo finds
+    is a surface's normal.  The exact partition (``reach=0``) gives the seam's, which
+    pushes the peg up and out (0.80, 0.59)."""
+    import mujoco
+    task = make_task("stake", 6, 0.3)
+    q = [-0.60735, 2.87292, 0.194843]
+    # the surfaces' normals: the fixed part's edges, and the peg's edges at the pose
+    # (an edge of the peg nearly flush with a wall has its own normal)
+    surf = []
+    for P in (np.asarray(task.fixed, float), peg_world(task, np.array([q]))[0]):
+        surf += [(e[::-1] * [1, -1]) / np.linalg.norm(e)
+                 for e in (P[(k + 1) % len(P)] - P[k] for k in range(len(P)))]
+
+    def normals(reach):
+        m = mujoco.MjModel.from_xml_string(build_mjcf(task, np.eye(3), 0.3, MjSettings(reach=reach)))
+        d = mujoco.MjData(m)
+        d.qpos[:] = [0.0, *q]
+        mujoco.mj_forward(m, d)
+        return [c.frame[:2] for c in d.contact[:d.ncon]]
+
+    def is_surface(n):
+        return min(min(np.linalg.norm(n - s), np.linalg.norm(n + s)) for s in surf) < 1e-6
+
+    assert all(is_surface(n) for n in normals(0.5))
+    assert not all(is_surface(n) for n in normals(0.0))
 
 
 def test_convex_pieces_of_a_nonconvex_l():

@@ -330,3 +330,20 @@ def test_mujoco_rcc_tuned_takes_the_quasistatic_files_tuning(tmp_path, monkeypat
     assert M.tuned_sibling(mj, st, tmp_path) is not None
     monkeypatch.setattr(M, "SIM_VERSION", M.SIM_VERSION + 1)    # the quasi-static file is stale
     assert M.tuned_sibling(mj, st, tmp_path) is None
+
+
+def test_a_mujoco_file_of_other_contact_settings_is_recomputed(tmp_path, monkeypatch):
+    """A MuJoCo file is keyed by its model and contact settings (MjSettings), not only by
+    the simulator version: a change of default (here impratio) makes it stale."""
+    pytest.importorskip("mujoco")
+    from admlib.simulate import mjmodel
+    spec = M.mc_specs(("rect",), (6.0,), (0.3,), ("identity",), starts=2, frames=("tool",),
+                      engine="mujoco")
+    assert _run(spec, tmp_path)["done"] == 1
+    logs = []
+    assert _run(spec, tmp_path, logs)["cached"] == 1 and not logs
+    old = mjmodel.MjSettings
+    monkeypatch.setattr(mjmodel, "MjSettings", lambda: old(impratio=10.0))
+    c = _run(spec, tmp_path, logs)
+    assert c["done"] == 1 and any("stale" in m and "other settings" in m for m in logs), logs
+    assert M.read_doc(M.rollout_path(spec[0], tmp_path))["settings"]["impratio"] == 10.0

@@ -17,7 +17,8 @@ import numpy as np
 from ..geometry import Task, polygon_area, triangulate
 from ..screws import NOMINAL_FRAMES, nominal_twist
 
-__all__ = ["MjSettings", "NOMINAL_FRAMES", "SLOTS", "SLOT_WIDTH", "convex_pieces", "build_mjcf",
+__all__ = ["MjSettings", "NOMINAL_FRAMES", "SLOTS", "SLOT_WIDTH", "convex_pieces", "collision_pieces",
+           "reflex_vertices", "build_mjcf",
            "nominal_twist_body"]
 
 _COLLINEAR = 1e-12      # |cross| below which three vertices count as collinear (W²)
@@ -45,8 +46,9 @@ class MjSettings:
     dmin: float = 0.9           # solimp[0]: impedance at zero penetration
     dmax: float = 0.9           # solimp[1]: impedance at ≥ 1e-3 penetration
     tolerance: float = 1e-14    # Newton solver tolerance (1e-12 and looser move outcomes, §16.4)
-    impratio: float = 10.0      # friction-to-normal impedance ratio (elliptic cones)
+    impratio: float = 100.0     # friction-to-normal impedance ratio (elliptic cones); 10 creeps (§16.4)
     margin: float = 0.0
+    reach: float = 0.5          # W: the collision pieces' overlap past a reflex vertex (collision_pieces)
     half_z: float = 0.25        # half-thickness of the extruded prisms
     max_time: float = 200.0
     phi_window: float = 0.1     # φ is the normal force averaged over this time
@@ -129,6 +131,109 @@ def convex_pieces(fixed) -> list[np.ndarray]:
     return [np.array(p) for p in polys]
 
 
+
+def _hull(pts: np.ndarray) -> np.ndarray:
+    from scipy.spatial import ConvexHull
+    return pts[ConvexHull(pts).vertices]
+
+
+def _ccw(poly) -> np.ndarray:
+    P = np.asarray(poly, float)
+    return P if polygon_area(P) > 0 else P[::-1]
+
+
+def reflex_vertices(fixed) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The fixed part's reflex vertices (interior angle above 180°, the hole's convex
+    corners: a slot's bottom corners, a taper's ends) as (previous vertex, vertex, next
+    vertex) of the CCW outline."""
+    P = _ccw(fixed)
+    n = len(P)
+    return [(P[i - 1], P[i], P[(i + 1) % n]) for i in range(n)
+            if _cross(P[i - 1], P[i], P[(i + 1) % n]) < -_COLLINEAR]
+
+
+def collision_pieces(fixed, reach: float = 0.5) -> list[np.ndarray]:
+    """The convex collision geometry of the fixed part: :func:`convex_pieces`, with the
+    seams taken away from its reflex vertices.
+
+    A seam of the partition ends at a reflex vertex v (where the hole's wall meets its
+    taper, say).  A peg vertex sliding round v penetrates the piece beyond the seam, and
+    MuJoCo's convex collision then pushes it out along the seam's normal, which no
+    surface of the fixed part has: the peg wedges on a face that is not there
+    (docs/theory.md §16.4).  So at each reflex vertex the piece holding each incident
+    edge is extended along that edge's line past v, by up to ``reach`` W (halved until
+    the extended piece stays inside the fixed part), and any other piece meeting v is
+    cut back from it while the union stays the fixed part.  Near v the peg then meets
+    only the two surfaces' own lines; the pieces overlap there, and their union is
+    still the fixed part (``tests/test_mjengine.py``).
+
+    >>> from admlib.geometry import make_task
+    >>> len(collision_pieces(make_task("stake", 6, 0.3).fixed))
+    5
+    """
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+    F = Polygon(_ccw(fixed))
+    pieces = [_ccw(p) for p in convex_pieces(fixed)]
+    if reach <= 0:
+        return pieces
+    tol = 1e-12 * max(1.0, F.area)
+
+    def holder(a, b):
+        m, nrm = (a + b) / 2, np.array([b[1] - a[1], a[0] - b[0]])
+        inside = m + 1e-7 * nrm / np.linalg.norm(nrm)
+        if not F.contains(_pt(inside)):
+            inside = m - 1e-7 * nrm / np.linalg.norm(nrm)
+        for j, p in enumerate(pieces):
+            if Polygon(p).exterior.distance(_pt(m)) < 1e-9 and Polygon(p).contains(_pt(inside)):
+                return j
+        return None
+
+    for a, v, c in reflex_vertices(fixed):
+        ext = []
+        for e0 in (a, c):
+            j = holder(e0, v)
+            if j is None:
+                continue
+            u = (v - e0) / np.linalg.norm(v - e0)
+            r = reach
+            while r > 1e-3 * reach:
+                h = _hull(np.vstack([pieces[j], v + r * u]))
+                if Polygon(h).difference(F).area <= tol:
+                    pieces[j] = _ccw(h)
+                    break
+                r /= 2
+            ext.append((j, r))
+        keep = {j for j, _ in ext}
+        if len(keep) < 2:
+            continue
+        cut = min(r for _, r in ext) / 4
+        bis = (a - v) / np.linalg.norm(a - v) + (c - v) / np.linalg.norm(c - v)
+        out = -bis / np.linalg.norm(bis)                 # from v into the fixed part
+        for j, p in enumerate(pieces):
+            if j in keep or not np.any(np.all(np.abs(p - v) < 1e-12, 1)):
+                continue
+            far = Polygon(p).intersection(_halfplane(v + cut * out, out, F))
+            trial = pieces[:j] + ([_ccw(np.asarray(far.exterior.coords)[:-1])]
+                                  if far.area > 0 else []) + pieces[j + 1:]
+            if unary_union([Polygon(q) for q in trial]).symmetric_difference(F).area <= tol:
+                pieces[j] = trial[j]
+    return [np.asarray(p) for p in pieces]
+
+
+def _pt(x):
+    from shapely.geometry import Point
+    return Point(float(x[0]), float(x[1]))
+
+
+def _halfplane(o, n, F):
+    """The half-plane {x: (x − o)·n ≥ 0} clipped to a box round F, as a polygon."""
+    from shapely.geometry import Polygon
+    x0, y0, x1, y1 = F.bounds
+    L = 4 * max(x1 - x0, y1 - y0, 1.0)
+    t = np.array([-n[1], n[0]])
+    return Polygon([o - L * t, o + L * t, o + L * t + L * n, o - L * t + L * n])
+
 # ----------------------------------------------------------------------------
 # The model
 # ----------------------------------------------------------------------------
@@ -147,7 +252,7 @@ def build_mjcf(task: Task, A, mu: float, st: MjSettings) -> str:
     the peg with piece k: found, force (contact frame, normal first), dist, linvel."""
     A = np.asarray(A, float)
     lam, U = np.linalg.eigh(A)
-    pieces = convex_pieces(task.fixed)
+    pieces = collision_pieces(task.fixed, st.reach)
     hz = st.half_z
     assets = [_mesh("peg", task.peg, hz)] + [_mesh(f"fixed{k}", p, hz) for k, p in enumerate(pieces)]
     solref = (f"{-st.stiffness:.17g} {-st.damping:.17g}" if st.stiffness > 0

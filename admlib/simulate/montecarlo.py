@@ -232,7 +232,9 @@ def _matches(doc, spec, A, source, settings, digest=None) -> str:
     if (s["n"] != spec.starts or s["seed"] != spec.seed or s["protocol"] != spec.protocol
             or (digest and s["digest"] != digest)):
         return "other starts"
-    if spec.engine == "quasistatic" and doc["settings"] != {**settings, "nominal_frame": spec.frame}:
+    want = ({**settings, "nominal_frame": spec.frame} if spec.engine == "quasistatic"
+            else _engine(spec, Settings())[1])       # MuJoCo: its model and contact settings
+    if doc["settings"] != want:
         return "other settings"
     return ""
 
