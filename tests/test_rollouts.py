@@ -340,6 +340,9 @@ def test_a_mujoco_file_of_other_contact_settings_is_recomputed(tmp_path, monkeyp
     spec = M.mc_specs(("rect",), (6.0,), (0.3,), ("identity",), starts=2, frames=("tool",),
                       engine="mujoco")
     assert _run(spec, tmp_path)["done"] == 1
+    doc = M.read_doc(M.rollout_path(spec[0], tmp_path))
+    pen = M.columns(doc)["penetration"]                  # MuJoCo's depth per path, W
+    assert pen.shape == (2,) and np.all((pen > 0) & (pen < 0.05))
     logs = []
     assert _run(spec, tmp_path, logs)["cached"] == 1 and not logs
     old = mjmodel.MjSettings

@@ -27,7 +27,7 @@ from ..records import csv_value
 
 from .core import JAM_CAUSES, OUTCOMES
 
-__all__ = ["SCHEMA", "COLUMNS", "SUMMARY_FIELDS", "RolloutError", "digest", "starts_digest",
+__all__ = ["SCHEMA", "COLUMNS", "OPTIONAL", "SUMMARY_FIELDS", "RolloutError", "digest", "starts_digest",
            "round_sig", "doc_columns", "check_doc", "dumps_doc", "write_doc", "read_doc",
            "columns", "summary_row", "write_summary", "read_summary"]
 
@@ -41,6 +41,8 @@ COLUMNS = {"outcome": "int", "time": "float", "first_contact": "float?",
            "ambiguous": "int", "last_state": "index", "branch": "index", "reason": "index",
            "x_final": "float", "y_final": "float", "theta_final": "float"}
 TABLES = ("last_state", "branch", "reason")
+# per-path columns of one engine only: MuJoCo's largest penetration (W) along the path
+OPTIONAL = {"penetration": "float"}
 
 
 class RolloutError(ValueError):
@@ -79,10 +81,14 @@ def doc_columns(res) -> tuple[dict, dict]:
         **{k: [tables[k].index(s) for s in v] for k, v in raw.items()},
         "x_final": res.q_final[:, 0], "y_final": res.q_final[:, 1],
         "theta_final": res.q_final[:, 2]}
-    for k, kind in COLUMNS.items():
-        if kind.startswith("float"):
+    for k in OPTIONAL:
+        if getattr(res, k, None) is not None:
+            cols[k] = np.asarray(getattr(res, k), float)
+    kinds = {**COLUMNS, **OPTIONAL}
+    for k, kind in kinds.items():
+        if k in cols and kind.startswith("float"):
             cols[k] = [round_sig(float(v)) for v in cols[k]]
-    return tables, {k: cols[k] for k in COLUMNS}
+    return tables, {k: cols[k] for k in kinds if k in cols}
 
 
 _KIND_OK = {
@@ -116,7 +122,7 @@ def check_doc(doc) -> dict:
         raise RolloutError(f"rollout file outcomes {doc['outcomes']!r} are not {list(OUTCOMES)}")
     n = doc["starts"].get("n")
     P = doc["paths"]
-    for k, kind in COLUMNS.items():
+    for k, kind in {**COLUMNS, **{k: v for k, v in OPTIONAL.items() if k in P}}.items():
         col = P.get(k)
         if not isinstance(col, list) or len(col) != n:
             raise RolloutError(f"rollout column {k} must hold {n} values, got "
@@ -185,10 +191,11 @@ INT_FIELDS = ("starts", *OUTCOMES, *JAM_FIELDS, "ambiguous", "left_bounds", "fai
 
 
 def columns(doc) -> dict:
-    """The per-path columns as numpy arrays (null → NaN, bool → bool); the table
-    columns also as their strings, ``<name>_text``."""
+    """The per-path columns as numpy arrays (null → NaN, bool → bool), with the
+    :data:`OPTIONAL` ones the file has; the table columns also as their strings,
+    ``<name>_text``."""
     out = {}
-    for k, kind in COLUMNS.items():
+    for k, kind in {**COLUMNS, **{k: v for k, v in OPTIONAL.items() if k in doc["paths"]}}.items():
         v = doc["paths"][k]
         if kind.startswith("float"):
             out[k] = np.array([np.nan if x is None else x for x in v], float)
