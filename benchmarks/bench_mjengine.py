@@ -1,7 +1,8 @@
 """Benchmark and measurement: the MuJoCo engine's contact settings, step halving and
 start-by-start agreement with the quasi-static simulator (docs/theory.md §16.4).
 
-Run: ``.venv/bin/python benchmarks/bench_mjengine.py [--starts 50] [--part settings|compare|all]``.
+Run: ``.venv/bin/python benchmarks/bench_mjengine.py [--starts 50]
+[--part settings|compare|refine|all]``.
 
 - **settings**: for rect AR 6 μ 0.3 and rect AR 2 μ 0.3 under the identity, velocity and
   friction A (tool frame), the outcome counts with 95 % Wilson intervals, the median time
@@ -9,6 +10,8 @@ Run: ``.venv/bin/python benchmarks/bench_mjengine.py [--starts 50] [--part setti
   the largest depth of the recorded poses by :func:`admlib.geometry.penetration_depth`
   (independent of MuJoCo), for the default settings, the step and the peg's mass halved,
   harder and softer contacts.
+- **refine**: the committed set's starts that end differently because of MuJoCo's soft
+  contacts (``soft_move``, ``soft_rest``), again at h/2 and h/4.
 - **compare**: start by start against :func:`admlib.simulate.simulate` (tool frame) on
   the same starts; lists every start whose outcome differs.
 
@@ -114,12 +117,54 @@ def compare_part(a):
         print("  MuJoCo reasons", dict(Counter(rm.reason)), flush=True)
 
 
+def refine_part(a):
+    """The committed rollout set's differing starts of the soft-contact classes
+    (:func:`admlib.figures.insertion_stats.why_differ`: ``soft_move``, ``soft_rest``),
+    rolled out again in MuJoCo at h/2 and h/4 (the peg's mass scaled with h): how many
+    then end as the quasi-static simulator does.  If the difference is MuJoCo's
+    compliance, it shrinks with the step (the contact rows' time constant is 2h)."""
+    from admlib.figures import insertion_data as idata
+    from admlib.figures.insertion_stats import why_differ
+    mc = idata.load()
+    tot = {}
+    for key in sorted(mc.docs):
+        shape, ar, mu, kind, frame, engine = key
+        if engine != "mujoco" or not mc.has(shape, ar, mu, kind, frame):
+            continue
+        m, c = mc.cols(*key[:4], frame, "mujoco"), mc.cols(*key[:4], frame)
+        task = mc.specs[(*key[:5], "quasistatic")].task()
+        A = np.array(mc.doc(*key[:4], frame)["admittance"]["matrix"])
+        tmax = mc.doc(*key[:4], frame, "mujoco")["settings"]["max_time"]
+        n = len(m["outcome"])
+        for cls in ("soft_move", "soft_rest"):
+            J = [j for j in np.nonzero(m["outcome"][:n] != c["outcome"][:n])[0]
+                 if why_differ(task, A, mu, frame, c, m, j, tmax) == cls]
+            if not J:
+                continue
+            q = mc.starts(shape, ar, mu)[J]
+            same = []
+            for f in (2, 4):
+                r = simulate_mujoco(task, A, q, nominal_frame=frame, dt=0.01 / f, mass=1e-9 / f)
+                same.append(int(np.sum(r.outcome == c["outcome"][J])))
+            t = tot.setdefault(cls, [0, 0, 0])
+            t[0] += len(J)
+            t[1] += same[0]
+            t[2] += same[1]
+            print(f"{shape} AR {ar:g} μ {mu:g} {kind} {frame} {cls}: {len(J)} starts; as the "
+                  f"simulator at h/2 {same[0]}, at h/4 {same[1]}", flush=True)
+    for cls, (n, s2, s4) in tot.items():
+        print(f"{cls}: {n} starts; as the simulator at h/2 {s2} ({s2 / n:.0%}), at h/4 {s4} "
+              f"({s4 / n:.0%})")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--starts", type=int, default=50)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--part", choices=("settings", "compare", "all"), default="all")
+    ap.add_argument("--part", choices=("settings", "compare", "refine", "all"), default="all")
     a = ap.parse_args()
+    if a.part in ("refine", "all"):
+        refine_part(a)
     if a.part in ("compare", "all"):
         compare_part(a)
     if a.part in ("settings", "all"):

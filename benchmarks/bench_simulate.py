@@ -14,17 +14,20 @@ Run: ``.venv/bin/python benchmarks/bench_simulate.py [--shape rect --ar 6 --mu 0
 - **MuJoCo** (:func:`mujoco_rate`, ``--mj-starts``, ``--mj-sample``): MuJoCo rollouts per
   second on the one task in both approach frames, and the whole MuJoCo set's time
   (18 tasks × 5 admittances × 2 frames × 200 starts) estimated from CPU time on a sample
-  of every cell; target under 20 minutes on two cores (docs/theory.md §16.4).  Measured
-  at a load of 18–20 on the 2 cores: rect AR 6 μ 0.3, velocity, 50 starts 0.2 W above the
-  fixed part: 2.9 rollouts/s (tool), 3.8 (world); the set 61 CPU-ms per rollout, 36.7
-  CPU-min, 18.4 min on two cores.  Target: under 10 minutes on two cores.  Its
+  of every cell; target under 20 minutes on two cores (docs/theory.md §16.4).  Its
   cache files are discarded; ``make rollouts`` writes the committed ones.
 
-Measured on the development machine (2 cores, shared with a running sweep): one task
-(rect AR 6 μ 0.3, velocity) 1,000 rollouts in 4.3 s (231 rollouts/s); the whole set
-from scratch (``make rollouts WORKERS=2``) 376.9 s = 6.3 min wall.  Re-measured with
-this script on the same machine at a load average of 5–6 on its 2 cores: one task
-6.3 s (158 rollouts/s, median of 3); the whole set 485.4 s = 8.1 min (148 rollouts/s).
+Measured on the development machine, idle (2 cores), simulator version 4 and MuJoCo
+model 2, ``--no-set --repeat 1``: one task (rect AR 6 μ 0.3, velocity, 1,000 starts)
+33.5 s, 30 rollouts/s, against the 10 s target of the first simulator (the Coulomb
+modes, the pessimistic branch and the event hysteresis of §5.1 cost it); MuJoCo on the
+same task, 100 starts, 55 rollouts/s (tool frame), 91 (world); the MuJoCo set estimate
+20.7 CPU-ms per rollout, 12.4 CPU-min, 6.2 min on two cores.  ``make rollouts`` itself:
+the whole quasi-static set (180 files × 1,000 starts) 3,578 s on two cores shared with
+other jobs; the whole MuJoCo set (180 files × 200 starts) 258 s on two idle cores.
+
+The first simulator (no sticking, 72,000 rollouts), for the record: one task in 4.3 s
+(231 rollouts/s), its whole set in 6.3 min on two cores.
 """
 import argparse
 import os

@@ -231,3 +231,83 @@ def test_chapter_figures_draw_the_tables_numbers(mc):
         tops[x] = max(tops.get(x, 0), p.get_y() + p.get_height())
     assert tops and all(v == pytest.approx(100.0) for v in tops.values())
     plt.close(fig)
+
+
+def _lp_rest(task, A, q, mu, frame, touch):
+    """Rest by scipy's LP: non-negative multiples of the cone edges w_n ± μ'·w_t of every
+    pair within ``touch`` sum to −A⁻¹t0 (an enumeration this module does not use)."""
+    from scipy.optimize import linprog
+
+    from admlib.motion import contact_wrenches
+    from admlib.screws import nominal_twist
+    from admlib.simulate.pairs import task_pairs
+    pr = task_pairs(task)
+    g, lam = pr.gaps(np.asarray(q, float)[None])
+    on = np.nonzero((np.abs(g[0]) <= touch) & (lam[0] >= -touch) & (lam[0] <= pr.length + touch))[0]
+    pts, nrm = pr.contact_frames(np.repeat(np.asarray(q, float)[None], len(on), 0), on)
+    wn, wt = contact_wrenches(pts, nrm)
+    E = np.concatenate([wn + mu * wt, wn - mu * wt]).T
+    b = -np.linalg.solve(A, nominal_twist(np.array([q[2]]), frame, task.t0)[0])
+    res = linprog(np.zeros(E.shape[1]), A_eq=E, b_eq=b, bounds=[(0, None)] * E.shape[1],
+                  method="highs")
+    return res.status == 0
+
+
+@pytest.mark.parametrize("frame", ["tool", "world"])
+def test_rigid_rest_margin_agrees_with_an_lp_on_random_poses(frame):
+    """The sign of rigid_rest_margin against scipy's LP on 300 poses of the rect AR 2 peg
+    lowered onto the fixed part (every pair within 0.05 W counts), under random SPD
+    admittances, at μ' 1: both answers occur."""
+    from admlib.geometry import make_task
+    task = make_task("rect", 2, 0.3)
+    rng = np.random.default_rng(7)
+    seen = {True: 0, False: 0}
+    for _ in range(300):
+        th = rng.uniform(-0.6, 0.6)
+        x = rng.uniform(-1.2, 1.2)
+        # a pose touching both chamfer lines: lowered until the peg meets the fixed part
+        from admlib.geometry import penetration_depth
+        lo, hi = 0.0, 6.0
+        for _ in range(60):
+            y = (lo + hi) / 2
+            (lo, hi) = (y, hi) if penetration_depth(task, np.array([[x, y, th]]))[0] > 0 else (lo, y)
+        q = np.array([x, hi, th])
+        M = rng.normal(size=(3, 3))
+        A = M @ M.T + 0.05 * np.eye(3)
+        m = S.rigid_rest_margin(task, A, q, 1.0, frame, 0.05)
+        if not math.isfinite(m) or abs(m) < 1e-6:
+            continue
+        rest = _lp_rest(task, A, q, 1.0, frame, 0.05)
+        assert (m <= 0) == rest, (q, m)
+        seen[rest] += 1
+    assert seen[True] >= 5 and seen[False] >= 50, seen
+
+
+def _cols(**kw):
+    base = {"outcome": [0], "branch_text": [""], "ambiguous": [0], "reason_text": [""],
+            "theta_final": [0.0], "time": [5.0], "x_final": [0.0], "y_final": [0.0]}
+    base.update(kw)
+    return {k: np.array(v, object if k.endswith("_text") else float) for k, v in base.items()}
+
+
+def test_why_differ_names_each_class_from_the_two_files():
+    from admlib.geometry import make_task
+    from admlib.simulate.admittances import admittance
+    jam, oob, step = (OUTCOMES.index(k) for k in ("jammed", "out_of_bounds", "step_limit"))
+    task = make_task("rect", 2, 0.3)
+    A = admittance(task, "friction")
+    rest = dict(outcome=[jam], branch_text=["rest"], reason_text=[JAM_CAUSES["rest"]])
+    why = lambda c, m: S.why_differ(task, A, 0.3, "tool", _cols(**c), _cols(**m), 0, 200.0)  # noqa: E731
+    assert why({**rest, "theta_final": [math.pi / 4]},
+               {"outcome": [oob], "theta_final": [math.pi / 4 + 0.002]}) == "chamfer45"
+    assert why({**rest, "ambiguous": [2]}, {"outcome": [0]}) == "pessimistic"
+    assert why(rest, {"outcome": [0], "penetration": [0.2]}) == "soft_move"
+    assert why({"outcome": [oob], "time": [210.0]}, {"outcome": [step], "time": [200.0]}) == "time_limit"
+    # MuJoCo at rest on two contacts at rect AR 2's chamfers, where rigid contacts cannot
+    # hold the peg under this A (a stopping pose of the committed set), and at a pose
+    # where they can (the simulator's own rest there)
+    mj_rest = dict(outcome=[jam], reason_text=["two contacts at rest"], penetration=[0.01])
+    assert why({"outcome": [0]}, {**mj_rest, "x_final": [0.499], "y_final": [1.576],
+                                  "theta_final": [-0.289]}) == "soft_rest"
+    assert S.rigid_rest_margin(task, A, [0.499, 1.576, -0.289], 0.3, "tool", 0.03) > 0
+    assert why({"outcome": [OUTCOMES.index("stalled")]}, {**mj_rest, "x_final": [0.0]}) == "other"

@@ -17,7 +17,7 @@ from ..simulate.core import JAM_CAUSES, OUTCOMES
 from .insertion_data import (ENGINE_NAMES, FRAME_NAMES, NAMES, PATH_AR, PATH_MU, SMOKE_AR,
                              SMOKE_STARTS, MonteCarlo, excursions, failures, load,
                              rcc_sensitivity, strip_starts)
-from .insertion_stats import (CAUSES, agreement_table, jam_table, paired_table, task_table)
+from .insertion_stats import (CAUSES, WHY, agreement_table, jam_table, paired_table, task_table)
 
 __all__ = ["SMOKE_AR", "SMOKE_STARTS", "PATH_AR", "PATH_MU", "NAMES", "MonteCarlo", "load",
            "failures", "excursions", "strip_starts", "rcc_sensitivity", "AGREE", "ALPHA",
@@ -188,19 +188,29 @@ def agreement_markdown(mc: MonteCarlo) -> str:
             f"ambiguous quasi-static event.\n")
     if not big:
         return head
-    lines = ["| task | admittance | frame | differ / shared | assembled-or-not differs | causes "
-             "(quasi-static outcome (final branch) / MuJoCo outcome) |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    lines = ["| task | admittance | frame | differ / shared | assembled-or-not differs | outcomes "
+             "(quasi-static outcome (final branch) / MuJoCo outcome) | why (classes below) |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     for g in sorted(big, key=lambda g: -g["differ_outcome"] / g["n"]):
+        why = ", ".join(f"{k} {v}" for k, v in sorted(g["why"].items(), key=lambda kv: -kv[1]))
         lines.append(f"| {_task(g['task'])} | {NAMES[g['kind']]} | {g['frame']} | "
                      f"{g['differ_outcome']}/{g['n']} = {_pct(g['differ_outcome'] / g['n'])} | "
-                     f"{_pct(g['differ_assembled'] / g['n'])} | {_cause_text(g['causes'])} |")
+                     f"{_pct(g['differ_assembled'] / g['n'])} | {_cause_text(g['causes'])} | {why} |")
     tot: dict = {}
     for g in G:
         for key, c in g["causes"].items():
             tot[key] = tot.get(key, 0) + c
-    return (head + "\n" + "\n".join(lines) + "\n\nThe causes over every cell, most frequent "
-            "first: " + _cause_text(dict(sorted(tot.items(), key=lambda kv: -kv[1])), 5) + ".\n")
+    why_tot = {k: sum(g["why"].get(k, 0) for g in G) for k in WHY}
+    n_diff = sum(why_tot.values())
+    pen = np.concatenate([np.asarray(g["soft_move_penetration"], float) for g in G] + [np.zeros(0)])
+    cls = "\n".join(f"- **{k}** ({why_tot[k]:,} starts, {_pct(why_tot[k] / n_diff)}): {WHY[k]}."
+                    for k in WHY if why_tot[k])
+    pen_txt = (f" On the `soft_move` starts MuJoCo's largest depth has median {_f(np.median(pen), 3)} W "
+               f"(range {_f(pen.min(), 3)}–{_f(pen.max(), 3)} W)." if len(pen) else "")
+    return (head + "\n" + "\n".join(lines) + "\n\nThe outcomes over every cell, most frequent "
+            "first: " + _cause_text(dict(sorted(tot.items(), key=lambda kv: -kv[1])), 5) + ".\n\n"
+            f"Why the {n_diff:,} differing starts differ, each class computed from the two files "
+            "(`admlib.figures.insertion_stats.why_differ`):\n\n" + cls + "\n" + pen_txt + "\n")
 
 
 def jam_markdown(mc: MonteCarlo) -> str:

@@ -171,13 +171,78 @@ def _qs_words(c, j) -> str:
     return w + (f" ({br})" if br else "") + (", ambiguous" if c["ambiguous"][j] else "")
 
 
+# why the engines end a shared start differently (:func:`why_differ`): key → words
+WHY = {"pessimistic": "an ambiguous event: the rigid Coulomb problem admitted rest and a "
+                      "motion; the simulator took rest (the pessimistic branch), MuJoCo moved on",
+       "soft_move": "rest was the rigid problem's only answer (no ambiguous event); MuJoCo, "
+                    "whose contacts penetrate and whose friction is regularised, moved on",
+       "soft_rest": "MuJoCo came to rest on two contacts where rigid contacts cannot hold the "
+                    "peg (the wrist's push outside their friction cones at its pose)",
+       "chamfer45": "both fail flush on the 45° chamfer: one at rest at |θ| = 45°, the other "
+                    "just past it (out of bounds)",
+       "time_limit": "both on a slow path that MuJoCo's time limit stops (step limit) before "
+                     "the simulator's stop",
+       "other": "none of the above"}
+CHAMFER = 0.01        # rad: |θ| this close to 45° is flush on the chamfer
+REST_TOUCH = 0.02     # W: a pair this close (beyond MuJoCo's depth) touches at MuJoCo's pose
+
+
+def rigid_rest_margin(task, A, q, mu, frame, touch):
+    """The signed distance (sine) of the wrist's push −A⁻¹t0 from the wrench cone of every
+    pair of the rigid model touching at pose q (|gap| ≤ ``touch`` W) at friction μ':
+    ≤ 0 where rigid contacts can hold the peg at rest (:func:`admlib.uniqueness.cone_distance`),
+    +inf with no touching pair."""
+    from ..motion import contact_wrenches
+    from ..screws import nominal_twist
+    from ..simulate.pairs import task_pairs
+    from ..uniqueness import cone_distance
+    pr = task_pairs(task)
+    q = np.asarray(q, float)
+    g, lam = pr.gaps(q[None])
+    on = np.nonzero((np.abs(g[0]) <= touch) & (lam[0] >= -touch) & (lam[0] <= pr.length + touch))[0]
+    if not len(on):
+        return math.inf
+    pts, nrm = pr.contact_frames(np.repeat(q[None], len(on), 0), on)
+    wn, wt = contact_wrenches(pts, nrm)
+    E = np.concatenate([wn + mu * wt, wn - mu * wt])[None]          # (1, 2n, 3)
+    if len(on) == 1:
+        E = np.concatenate([E, E], 1)           # one contact: its edges repeated, as §17.2
+    F = np.linalg.solve(np.asarray(A, float), nominal_twist(q[None, 2], frame, task.t0)[0])
+    x = -F / max(np.linalg.norm(F), 1e-300)
+    return float(cone_distance(x[None, None], E)[0, 0])
+
+
+def why_differ(task, A, mu, frame, c, m, j, mj_max_time=math.inf) -> str:
+    """The :data:`WHY` key of shared start j, which ends differently in the quasi-static
+    columns c and the MuJoCo columns m (:func:`admlib.simulate.rollfile.columns`);
+    ``mj_max_time``: MuJoCo's time limit (its file's ``max_time``)."""
+    oq, om = int(c["outcome"][j]), int(m["outcome"][j])
+    jam, oob = OUTCOMES.index("jammed"), OUTCOMES.index("out_of_bounds")
+    if {oq, om} == {jam, oob} and min(abs(c["theta_final"][j]), abs(m["theta_final"][j])) \
+            > math.pi / 4 - CHAMFER:
+        return "chamfer45"
+    if om == OUTCOMES.index("step_limit") and c["time"][j] >= mj_max_time:
+        return "time_limit"
+    qs_rest = oq == jam and c["branch_text"][j] == "rest"
+    if qs_rest and om != jam:
+        return "pessimistic" if c["ambiguous"][j] > 0 else "soft_move"
+    if om == jam and m["reason_text"][j] == "two contacts at rest":
+        pen = m["penetration"][j] if "penetration" in m else 0.0
+        qm = [m["x_final"][j], m["y_final"][j], m["theta_final"][j]]
+        if rigid_rest_margin(task, A, qm, mu, frame, REST_TOUCH + pen) > 0:
+            return "soft_rest"
+    return "other"
+
+
 def agreement(mc, shape, ar, mu, kind, frame) -> dict | None:
     """The two engines on the starts they share (the MuJoCo file's n, the first of the
     quasi-static file's): ``n``, ``differ_assembled`` (one assembles, the other not),
     ``differ_outcome`` (another outcome of :data:`OUTCOMES`) and ``differ_class``
     (another :func:`outcome_class`: a jam's cause counts), as counts, and
     ``causes``: {(quasi-static words, MuJoCo words): count} over the starts whose
-    outcome differs.  None if either file is missing."""
+    outcome differs, ``why``: {:data:`WHY` key: count} over them (:func:`why_differ`),
+    and ``soft_move_penetration``: MuJoCo's largest depth (W) on each ``soft_move``
+    start.  None if either file is missing."""
     if not (mc.has(shape, ar, mu, kind, frame) and mc.has(shape, ar, mu, kind, frame, "mujoco")):
         return None
     mc.reproducible(shape, ar, mu)               # the shared starts: checked by digest
@@ -186,15 +251,26 @@ def agreement(mc, shape, ar, mu, kind, frame) -> dict | None:
     n = min(len(m["outcome"]), len(c["outcome"]))
     oq, om = c["outcome"][:n], m["outcome"][:n]
     causes: dict = {}
+    why = {k: 0 for k in WHY}
+    d = mc.doc(shape, ar, mu, kind, frame)
+    task, A = mc.specs[(shape, ar, mu, kind, frame, "quasistatic")].task(), d["admittance"]["matrix"]
+    tmax = mc.doc(shape, ar, mu, kind, frame, "mujoco")["settings"].get("max_time", math.inf)
+    pen = []
     for j in np.nonzero(oq != om)[0]:
         key = (_qs_words(c, j), outcome_class(om[j], m["reason_text"][j]))
         causes[key] = causes.get(key, 0) + 1
+        w = why_differ(task, A, mu, frame, c, m, j, tmax)
+        why[w] += 1
+        if w == "soft_move" and "penetration" in m:
+            pen.append(m["penetration"][j])
     cq, cm = classes(c)[:n], classes(m)[:n]
     return {"task": (shape, ar, mu), "kind": kind, "frame": frame, "n": n,
             "differ_assembled": int(np.sum((oq == 0) != (om == 0))),
             "differ_outcome": int(np.sum(oq != om)), "differ_class": int(np.sum(cq != cm)),
             "ambiguous_differ": int(np.sum((oq != om) & (c["ambiguous"][:n] > 0))),
-            "causes": dict(sorted(causes.items(), key=lambda kv: (-kv[1], kv[0])))}
+            "causes": dict(sorted(causes.items(), key=lambda kv: (-kv[1], kv[0]))),
+            "why": {k: v for k, v in why.items() if v},
+            "soft_move_penetration": pen}
 
 
 def agreement_table(mc) -> list[dict]:
