@@ -4,6 +4,7 @@ VPY := $(VENV)/bin/python
 VPIP := $(VENV)/bin/pip
 STAMP := $(VENV)/.stamp
 PYTEST_ARGS ?=
+TEST_WORKERS ?= 2
 
 .PHONY: venv test figures runs rollouts bench clean distclean
 
@@ -21,7 +22,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check admlib tests benchmarks examples notebooks
 
 test: $(STAMP)
-	MPLBACKEND=Agg $(VPY) -m pytest $(PYTEST_ARGS)
+	MPLBACKEND=Agg $(VPY) -m pytest -n $(TEST_WORKERS) --dist loadgroup $(PYTEST_ARGS)
 
 figures: $(STAMP)
 	$(VPY) -m admlib figures $(if $(RECOMPUTE),--recompute,)

@@ -21,6 +21,10 @@ REPO = Path(__file__).resolve().parent.parent
 CHAPTERS = sorted(p.stem for p in (REPO / "notebooks").glob("[0-9][0-9]-*.ipynb"))
 URL = re.compile(r"https?://", re.I)
 
+# one xdist worker runs every test of the executed chapters (the session fixture
+# smoke_chapters is computed once per worker)
+pytestmark = pytest.mark.xdist_group("chapters")
+
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory, smoke_chapters):

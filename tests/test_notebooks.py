@@ -15,6 +15,10 @@ REPO = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted(p.stem for p in (REPO / "notebooks").glob("[0-9][0-9]-*.ipynb"))
 CHAPTERS = {"03-rectangular": "rect", "04-triangular": "tri", "05-stake": "stake"}
 
+# one xdist worker runs every test of the executed chapters (the session fixture
+# smoke_chapters is computed once per worker)
+pytestmark = pytest.mark.xdist_group("chapters")
+
 
 @pytest.fixture(scope="module")
 def executed(smoke_chapters):
