@@ -93,12 +93,37 @@ def cmd_states(a) -> int:
     return 0
 
 
+def cmd_optimize_insertion(a, task) -> int:
+    """``optimize --objective insertion``: the path-closed design of
+    :mod:`admlib.insertion_run`, its record to ``--out`` (written whole, or not at all)
+    and/or stdout, and a summary on stderr."""
+    from .insertion_run import check_insertion_record, design_insertion, summary
+    from .records import dumps, write_text_atomic
+    frames = ("tool", "world") if a.frames == "both" else (a.frames,)
+    rec = design_insertion(task, frames=frames, force_max=a.force_max,
+                           train_starts=a.train_starts, rounds=a.rounds,
+                           validate_n=a.validate, mujoco=a.mujoco, seed=a.seed,
+                           log=lambda m: print(m, file=sys.stderr, flush=True))
+    check_insertion_record(rec)
+    text = dumps(rec)
+    if a.out:
+        write_text_atomic(text, a.out)
+        print(f"wrote {a.out}", file=sys.stderr)
+    if a.json:
+        sys.stdout.write(text)
+    else:
+        print(summary(rec))
+    return 0
+
+
 def cmd_optimize(a) -> int:
     from .records import dumps, write_record
     from .run import GASettings, optimize
     task = task_from_args(a)
     if a.out:
         check_out(a.out)
+    if a.objective == "insertion":
+        return cmd_optimize_insertion(a, task)
     if a.plot:
         check_out(a.plot, "--plot")
     settings = GASettings(generations=a.generations) if a.generations else GASettings()
@@ -271,7 +296,21 @@ def add_commands(sub):
 
     o = sub.add_parser("optimize", help=COMMANDS["optimize"][1])
     add_task_arguments(o)
-    o.add_argument("--objective", choices=("velocity", "friction"), default="velocity")
+    o.add_argument("--objective", choices=("velocity", "friction", "insertion"), default="velocity",
+                   help="velocity: the thesis's minimax; friction: Wiemer's; insertion: an A "
+                        "closed over its own paths and validated on fresh starts "
+                        "(docs/theory.md §17.9)")
+    ins = o.add_argument_group("insertion objective")
+    ins.add_argument("--frames", choices=("tool", "world", "both"), default="both",
+                     help="approach frames the design must hold in (default both)")
+    ins.add_argument("--force-max", type=float, default=None,
+                     help="bound on every contact force φ (units of t = t0 + A·W·φ, a11 = 1)")
+    ins.add_argument("--train-starts", type=int, default=200, help="training starts per frame")
+    ins.add_argument("--rounds", type=int, default=4, help="closure rounds")
+    ins.add_argument("--validate", type=int, default=3000,
+                     help="fresh validation starts per frame (0: none)")
+    ins.add_argument("--mujoco", type=int, default=0,
+                     help="of those, how many to roll out in MuJoCo too (default 0)")
     o.add_argument("--no-two-point", action="store_true", help="omit two-point constraints")
     o.add_argument("--seed", type=int, default=1)
     o.add_argument("--generations", type=int, default=None, help=argparse.SUPPRESS)

@@ -40,7 +40,7 @@ __all__ = ["csv_value", "SCHEMA", "RecordError", "check_record", "check_task", "
            "read_task", "write_record", "recompute", "evaluate_on_task", "same_geometry", "task_key", "dumps", "write_text_atomic"]
 
 SCHEMA = "admlib.run/1"
-SCHEMA_FILES = ("run-record", "task")       # admlib/schema/<name>.schema.json
+SCHEMA_FILES = ("run-record", "task", "insertion-record")   # admlib/schema/<name>.schema.json
 
 
 EXTREMAL_DIGITS = 11     # per-configuration numbers: q to ~1e-11 W, ample to recompute
@@ -58,8 +58,8 @@ def _schema(name: str) -> dict:
 
 @functools.lru_cache(maxsize=None)
 def validator(name: str = "run-record"):
-    """The compiled draft 2020-12 validator of a shipped schema: ``"run-record"`` or
-    ``"task"``.  Built once per process; the run-record schema resolves the task schema
+    """The compiled draft 2020-12 validator of a shipped schema: ``"run-record"``,
+    ``"task"`` or ``"insertion-record"``.  Built once per process; the run-record schema resolves the task schema
     through a registry, so neither file needs a network or a path to find the other.
 
     >>> validator("task").is_valid({"shape": "rect"})

@@ -11,7 +11,7 @@ Run: ``.venv/bin/python benchmarks/bench_mjengine.py [--starts 50]
   (independent of MuJoCo), for the default settings, the step and the peg's mass halved,
   harder and softer contacts.
 - **refine**: the committed set's starts that end differently because of MuJoCo's soft
-  contacts (``soft_move``, ``soft_rest``), again at h/2 and h/4.
+  contacts (``soft_move``, ``soft_rest``), again at h/2, at h/4 and with d 0.99.
 - **compare**: start by start against :func:`admlib.simulate.simulate` (tool frame) on
   the same starts; lists every start whose outcome differs.
 
@@ -117,12 +117,17 @@ def compare_part(a):
         print("  MuJoCo reasons", dict(Counter(rm.reason)), flush=True)
 
 
+REFINE = (("h/2", dict(dt=0.005, mass=5e-10)), ("h/4", dict(dt=0.0025, mass=2.5e-10)),
+          ("d 0.99", dict(dmin=0.99, dmax=0.99)))
+
+
 def refine_part(a):
     """The committed rollout set's differing starts of the soft-contact classes
     (:func:`admlib.figures.insertion_stats.why_differ`: ``soft_move``, ``soft_rest``),
-    rolled out again in MuJoCo at h/2 and h/4 (the peg's mass scaled with h): how many
-    then end as the quasi-static simulator does.  If the difference is MuJoCo's
-    compliance, it shrinks with the step (the contact rows' time constant is 2h)."""
+    rolled out again in MuJoCo at h/2 and h/4 (the peg's mass scaled with h) and with
+    harder contact rows (impedance d 0.99): how many then end as the quasi-static
+    simulator does.  A difference that is MuJoCo's compliance shrinks with the step (the
+    rows' time constant is 2h) or with d."""
     from admlib.figures import insertion_data as idata
     from admlib.figures.insertion_stats import why_differ
     mc = idata.load()
@@ -143,18 +148,17 @@ def refine_part(a):
                 continue
             q = mc.starts(shape, ar, mu)[J]
             same = []
-            for f in (2, 4):
-                r = simulate_mujoco(task, A, q, nominal_frame=frame, dt=0.01 / f, mass=1e-9 / f)
+            for _, kw in REFINE:
+                r = simulate_mujoco(task, A, q, nominal_frame=frame, **kw)
                 same.append(int(np.sum(r.outcome == c["outcome"][J])))
-            t = tot.setdefault(cls, [0, 0, 0])
-            t[0] += len(J)
-            t[1] += same[0]
-            t[2] += same[1]
+            t = tot.setdefault(cls, np.zeros(1 + len(REFINE), int))
+            t += [len(J), *same]
             print(f"{shape} AR {ar:g} μ {mu:g} {kind} {frame} {cls}: {len(J)} starts; as the "
-                  f"simulator at h/2 {same[0]}, at h/4 {same[1]}", flush=True)
-    for cls, (n, s2, s4) in tot.items():
-        print(f"{cls}: {n} starts; as the simulator at h/2 {s2} ({s2 / n:.0%}), at h/4 {s4} "
-              f"({s4 / n:.0%})")
+                  "simulator " + ", ".join(f"at {nm} {k}" for (nm, _), k in zip(REFINE, same)),
+                  flush=True)
+    for cls, (n, *same) in tot.items():
+        print(f"{cls}: {n} starts; as the simulator " + ", ".join(
+            f"at {nm} {k} ({k / n:.0%})" for (nm, _), k in zip(REFINE, same)))
 
 
 def main():

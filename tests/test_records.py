@@ -181,7 +181,7 @@ def test_the_schemas_are_valid_draft_2020_12_and_ship_with_the_package():
     from jsonschema import Draft202012Validator
     names = sorted(p.name for p in resources.files("admlib").joinpath("schema").iterdir()
                    if p.name.endswith(".json"))
-    assert names == ["run-record.schema.json", "task.schema.json"]
+    assert names == ["insertion-record.schema.json", "run-record.schema.json", "task.schema.json"]
     for n in names:
         s = json.loads(resources.files("admlib").joinpath("schema", n).read_text())
         assert s["$schema"] == "https://json-schema.org/draft/2020-12/schema"

@@ -13,8 +13,11 @@ travel (the nominal speed is 1), as in docs/theory.md §1.
   q = (x, y, θ) in the world frame.  Its collision geometry is the peg polygon (strictly
   convex, docs/theory.md §2) extruded to a prism of half-thickness ``Settings.half_z``.
 - The fixed part is cut into convex pieces (:func:`convex_pieces`: ear clipping, then
-  Hertel–Mehlhorn merging), each extruded the same way; their union is the fixed part
-  exactly (``tests/test_mjengine.py`` checks it with shapely).
+  Hertel–Mehlhorn merging), and each piece at a reflex vertex of the fixed part is
+  extended along its edge's line past it (:func:`admlib.simulate.mjmodel.collision_pieces`,
+  ``reach``), so that no seam of the partition meets the surface where a peg vertex
+  slides round a corner; each piece is extruded the same way, and their union is the
+  fixed part exactly (``tests/test_mjengine.py`` checks it with shapely).
 - **The wrist** is a damper between the peg and a carrier moving at t0: the body
   wrench −A⁻¹(t − t0_B) at the body origin, with t = (v_x, v_y, ω) the body twist.  With
   A = U·diag(λ)·Uᵀ it is three actuators on a site at the body origin, actuator k with
@@ -40,7 +43,8 @@ travel (the nominal speed is 1), as in docs/theory.md §1.
 - **Contacts**: Coulomb friction μ' on elliptic cones (``condim`` 3), the Newton solver
   at ``tolerance`` 1e-14, ``solref`` (``timeconst_steps``·h, ``dampratio``), ``solimp``
   (``dmin``, ``dmax``, width 1e-3), margin 0, ``multiccd`` (several points for flush
-  faces), ``refsafe`` off.  Defaults h = 0.01, solref (2h, 2.5), d = 0.9.  MuJoCo's
+  faces), ``refsafe`` off.  Defaults h = 0.01, solref (2h, 2.5), d = 0.9, ``impratio``
+  100 (at 10 a sticking contact under the wrist's steady push crept on).  MuJoCo's
   contact model is a convex relaxation of Coulomb friction: a sliding contact separates
   at the normal speed μ·|v_t| for one step.  With the hardest rows (d → 1, damping ratio
   1) the peg then leaves the surface every second to fourth step and meets it again, the

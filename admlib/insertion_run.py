@@ -1,0 +1,225 @@
+"""The ``insertion`` objective: ``python -m admlib optimize --objective insertion``
+(docs/theory.md §17.9).
+
+One call designs A for the insertion and says what was shown:
+
+1. the path-closed selection of :func:`admlib.selection.closure.close_over_paths` in the
+   approach frames asked for (both by default), with the force bound ``force_max`` if
+   given, seeded with the admittances known for the task (:data:`SEED_KINDS`: the
+   identity, the realistic RCC, the velocity- and friction-selected records, and the
+   tuned RCC of the committed rollout set when the task is one of its 18);
+2. the chosen A validated on fresh starts in the quasi-static simulator (full Coulomb
+   friction, the pessimistic branch), with the exact 95 % upper bound on the failure
+   rate, and, with ``mujoco`` > 0, on the first of those starts in MuJoCo;
+3. one JSON document (:data:`SCHEMA`, ``admlib/schema/insertion-record.schema.json``):
+   the status, the chosen A (scaled to a11 = 1), what was minimised, every candidate
+   judged on its own paths, the rounds, the binding configurations when no candidate
+   closed, the validation and the time of each phase.
+
+Status: ``closed`` (the chosen A is certified on the unassembled extremals and the grid,
+no training path fails and no configuration its own paths visit violates a margin),
+``open`` (certified, but not closed when the rounds ran out) or ``infeasible`` (no
+candidate is certified).  The validation is reported beside it, never folded into it:
+``validation.passed`` is whether every frame's failure bound is below 0.1 %.
+
+Units: lengths in peg widths W, time in W of nominal travel, the contact force φ in the
+units of t = t0 + A·W·φ with A scaled to a11 = 1 (``admlib.design`` converts to newtons
+for a given wrist, docs/theory.md §17.5).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .geometry import Task
+from .paths import DATA_DIR
+
+__all__ = ["SCHEMA", "SEED_KINDS", "MINIMISED", "design_insertion", "seed_admittances",
+           "check_insertion_record", "summary"]
+
+SCHEMA = "admlib.insertion/1"
+SEED_KINDS = ("identity", "rcc", "velocity", "friction", "rcc-tuned")
+MINIMISED = ("the largest, over the approach frames, of the worst velocity metric Vm on the "
+             "thesis's velocity extremals at μ' = μ under the full Coulomb motion "
+             "(docs/theory.md §17.7), among the candidates closed over their own paths")
+NORMALISATION = ("a11 = 1: A is scaled so; the motion of t = t0 + A·W·φ does not depend on "
+                 "the scale, and φ scales as 1/a11")
+
+
+def _tuned_rcc(task: Task, data_dir) -> dict:
+    """The tuned RCCs of the committed rollout set, {frame: A} (each frame's file tunes
+    its own), when ``task`` is one of its tasks; else empty."""
+    from .geometry import make_task
+    from .simulate.montecarlo import RolloutSpec, read_doc, rollout_path
+    try:
+        ref = make_task(task.shape, task.aspect_ratio, task.mu)
+    except Exception:                   # a user's own part: no rollout set
+        return {}
+    if ref.to_json() != task.to_json():
+        return {}
+    out = {}
+    for f in ("tool", "world"):
+        p = rollout_path(RolloutSpec(task.shape, task.aspect_ratio, task.mu, "rcc-tuned", frame=f),
+                         data_dir)
+        if p.exists():
+            out[f] = np.array(read_doc(p)["admittance"]["matrix"], float)
+    return out
+
+
+def seed_admittances(task: Task, data_dir=DATA_DIR, kinds=SEED_KINDS) -> tuple[list, list, list]:
+    """(names, matrices, notes): the ``kinds`` (of :data:`SEED_KINDS`) this task has
+    (``rcc-tuned`` once per approach frame it was tuned in); a note for each it lacks."""
+    from .simulate.admittances import MissingRecord, admittance
+    names, mats, notes = [], [], []
+    for k in kinds:
+        if k == "rcc-tuned":
+            tuned = _tuned_rcc(task, data_dir)
+            if not tuned:
+                notes.append("rcc-tuned: no committed rollout file for this task")
+            for f, A in tuned.items():
+                names.append(f"rcc-tuned ({f})")
+                mats.append(A)
+            continue
+        try:
+            A = admittance(task, k, data_dir=data_dir)
+        except MissingRecord as e:
+            notes.append(f"{k}: {e}")
+            continue
+        names.append(k)
+        mats.append(np.asarray(A, float))
+    return names, mats, notes
+
+
+def _scaled(A) -> list:
+    A = np.asarray(A, float)
+    return (A / A[0, 0]).tolist()
+
+
+def _mujoco_check(task, A, frames, n, seed):
+    from .selection.closure import VALIDATION_STREAM, _starts
+    from .simulate.mjengine import simulate_mujoco
+    starts = _starts(task, n, seed, VALIDATION_STREAM)
+    out = {}
+    for f in frames:
+        r = simulate_mujoco(task, A, starts, nominal_frame=f)
+        out[f] = {"n": n, "assembled": int(np.sum(r.outcome == 0)), "counts": r.counts(),
+                  "phi_max": float(np.max(r.phi_max)) if n else 0.0}
+    return out
+
+
+def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float | None = None,
+                     train_starts: int = 200, rounds: int = 4, validate_n: int = 3000,
+                     mujoco: int = 0, seed: int = 1, select_kw: dict | None = None,
+                     seed_kinds=SEED_KINDS, data_dir=DATA_DIR, log=lambda m: None) -> dict:
+    """The insertion design of the module doc, as its record (a dict).  ``seed_kinds``:
+    the known admittances that seed the search and are judged beside its rounds."""
+    from . import __version__
+    from .errors import AdmlibError
+    from .selection.closure import close_over_paths, failure_upper_bound, validate
+    from .simulate.core import SIM_VERSION
+    from .uniqueness import FRAMES
+    frames = tuple(frames)
+    if not frames or any(f not in FRAMES for f in frames) or len(set(frames)) != len(frames):
+        raise AdmlibError(f"frames must be distinct values of {', '.join(FRAMES)}, got {list(frames)}")
+    if force_max is not None and not (np.isfinite(force_max) and force_max > 0):
+        raise AdmlibError(f"--force-max must be a positive number, got {force_max}")
+    for name, v, lo in (("--train-starts", train_starts, 1), ("--rounds", rounds, 0),
+                        ("--validate", validate_n, 0), ("--mujoco", mujoco, 0)):
+        if int(v) != v or v < lo:
+            raise AdmlibError(f"{name} must be an integer ≥ {lo}, got {v}")
+    wall = time.perf_counter()
+    bad = [k for k in seed_kinds if k not in SEED_KINDS]
+    if bad:
+        raise AdmlibError(f"seed kinds must be of {', '.join(SEED_KINDS)}, got {bad}")
+    names, seeds, notes = seed_admittances(task, data_dir, seed_kinds)
+    log(f"seeds: {', '.join(names) or 'none'}")
+    c = close_over_paths(task, frames=frames, phi_max=force_max, train_starts=train_starts,
+                         seed=seed, rounds=rounds, extra_seeds=np.array(seeds) if seeds else None,
+                         select_kw=select_kw, log=log)
+    label = {f"seed {i}": n for i, n in enumerate(names)}
+    cands = [{**x, "source": label.get(x["source"], x["source"]),
+              "admittance": _scaled(x["admittance"])} for x in c.candidates]
+    chosen = next(x for x in cands if x["source"] == label.get(c.chosen, c.chosen))
+    timings = {k: round(v, 3) for k, v in c.timings.items()}
+    t = time.perf_counter()
+    A = np.array(chosen["admittance"])            # a11 = 1: φ in the record's units
+    val = None
+    if validate_n:
+        v = validate(task, A, frames=frames, n=validate_n, seed=seed)
+        val = {"n": v.n, "seed": v.seed, "stream": "validation", "by_frame": v.by_frame,
+               "passed": v.passed(),
+               "force_within_bound": (None if force_max is None else all(
+                   b["phi_max"] <= force_max for b in v.by_frame.values()))}
+        log("validation: " + ", ".join(f"{f} {b['assembled']}/{v.n} (failure ≤ "
+                                       f"{b['failure_upper_95']:.2%} at 95 %)" for f, b in v.by_frame.items()))
+    timings["validate"] = round(time.perf_counter() - t, 3)
+    t = time.perf_counter()
+    mj = _mujoco_check(task, A, frames, mujoco, seed) if mujoco else None
+    timings["mujoco"] = round(time.perf_counter() - t, 3)
+    timings["total"] = round(time.perf_counter() - wall, 3)
+    rec = {
+        "schema": SCHEMA,
+        "objective": "insertion",
+        "task": task.to_json(),
+        "frames": list(frames),
+        "force_max": force_max,
+        "minimised": MINIMISED,
+        "normalisation": NORMALISATION,
+        "status": c.status,
+        "result": {"admittance": chosen["admittance"], "chosen": chosen["source"],
+                   "vm_worst": chosen["vm_worst"], "certified": chosen["certified"],
+                   "closed": chosen["closed"], "failures": chosen["failures"]},
+        "candidates": cands,
+        "rounds": [{**r, "admittance": _scaled(r["admittance"])} for r in c.rounds],
+        "binding": [] if c.status == "closed" else c.selection.binding,
+        "seeds": {"used": names, "missing": notes},
+        "validation": val,
+        "mujoco": mj,
+        "settings": {"train_starts": train_starts, "rounds": rounds, "seed": seed,
+                     "validate": validate_n, "mujoco": mujoco, "seed_kinds": list(seed_kinds),
+                     "select": dict(select_kw or {})},
+        "provenance": {"admlib": __version__, "simulator_version": SIM_VERSION,
+                       "timings_s": timings},
+    }
+    if val is not None:
+        rec["validation"]["failure_upper_95_if_none_fail"] = failure_upper_bound(0, validate_n)
+    return rec
+
+
+def check_insertion_record(rec: dict) -> dict:
+    """The record if it validates against ``insertion-record.schema.json``, else
+    :class:`admlib.records.RecordError` naming the first fault."""
+    from .records import RecordError, validator
+    errs = sorted(validator("insertion-record").iter_errors(rec), key=lambda e: list(e.path))
+    if errs:
+        e = errs[0]
+        where = ".".join(str(p) for p in e.path) or "(top)"
+        raise RecordError(f"insertion record {where}: {e.message}")
+    return rec
+
+
+def summary(rec: dict) -> str:
+    """A few lines for the terminal: status, A, the candidates, the validation."""
+    r = rec["result"]
+    A = np.array(r["admittance"])
+    lines = [f"insertion design: {rec['status']} (frames {', '.join(rec['frames'])}; force bound "
+             f"{rec['force_max'] if rec['force_max'] is not None else 'none'})",
+             f"  chosen {r['chosen']}: worst Vm {r['vm_worst']:.4f}, training failures "
+             f"{r['failures']}",
+             "  A (a11 = 1) = " + np.array2string(A, precision=5, separator=", ").replace("\n", "")]
+    for x in rec["candidates"]:
+        lines.append(f"  {x['source']:>10}: closed {str(x['closed']):5} certified "
+                     f"{str(x['certified']):5} worst Vm {x['vm_worst']:.4f} failures {x['failures']}")
+    if rec["validation"]:
+        v = rec["validation"]
+        for f, b in v["by_frame"].items():
+            lines.append(f"  validation {f}: {b['assembled']}/{v['n']} assembled, failure rate ≤ "
+                         f"{b['failure_upper_95']:.3%} (95 %), peak φ {b['phi_max']:.3g}")
+    if rec["mujoco"]:
+        for f, b in rec["mujoco"].items():
+            lines.append(f"  MuJoCo {f}: {b['assembled']}/{b['n']} assembled")
+    if rec["binding"]:
+        lines.append("  binding: " + "; ".join(f"{b['state']} {b['kind']} ({b['frame']})"
+                                               for b in rec["binding"][:6]))
+    return "\n".join(lines)

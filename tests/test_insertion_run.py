@@ -1,0 +1,76 @@
+"""``optimize --objective insertion`` (admlib.insertion_run; docs/theory.md §17.9): the
+record against its JSON Schema, what it says it showed against a rerun of its A, and bad
+input refused before any work, in one line with exit status 2."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from admlib.geometry import make_task
+from admlib.insertion_run import SCHEMA, check_insertion_record, design_insertion, summary
+from admlib.records import RecordError, dumps
+
+SMALL = {"size": 8, "maxiter": 5, "rounds": 0}
+
+
+@pytest.fixture(scope="module")
+def small_record():
+    """rect AR 6 μ 0.3 with the realistic RCC as the one seed: 4 training starts, no
+    closure round beyond the first, 6 validation starts and 2 in MuJoCo, per frame."""
+    task = make_task("rect", 6, 0.3)
+    return task, design_insertion(task, train_starts=4, rounds=0, validate_n=6, mujoco=2,
+                                  select_kw=SMALL, seed_kinds=("rcc",))
+
+
+def test_the_record_validates_and_round_trips(small_record):
+    task, rec = small_record
+    assert rec["schema"] == SCHEMA and rec["objective"] == "insertion"
+    doc = json.loads(dumps(rec))
+    check_insertion_record(doc)
+    assert doc["frames"] == ["tool", "world"] and doc["force_max"] is None
+    assert doc["status"] in ("closed", "open", "infeasible")
+    assert "worst velocity metric" in doc["minimised"] and doc["normalisation"].startswith("a11 = 1")
+    A = np.array(doc["result"]["admittance"])
+    assert A[0, 0] == 1.0 and np.all(np.linalg.eigvalsh(A) > 0)
+    assert [c["source"] for c in doc["candidates"]] == ["round 0", "rcc"]
+    bad = dict(doc, status="done")
+    with pytest.raises(RecordError, match="status"):
+        check_insertion_record(bad)
+
+
+def test_the_validation_is_what_a_rerun_of_its_admittance_gives(small_record):
+    """The record's counts come from the chosen A: simulating its A on the same fresh
+    starts (the validation stream) gives them again, start for start."""
+    from admlib.selection.closure import VALIDATION_STREAM, _starts
+    from admlib.simulate import simulate
+    task, rec = small_record
+    A = np.array(rec["result"]["admittance"])
+    q = _starts(task, 6, rec["settings"]["seed"], VALIDATION_STREAM)
+    for f in rec["frames"]:
+        r = simulate(task, A, q, nominal_frame=f)
+        v = rec["validation"]["by_frame"][f]
+        assert v["assembled"] == int(np.sum(r.outcome == 0))
+        assert v["phi_max"] == pytest.approx(float(np.max(r.phi_max)), rel=1e-12)
+        assert 0 < v["failure_upper_95"] <= 1
+    assert rec["validation"]["passed"] is False          # 6 starts cannot bound 0.1 %
+    assert set(rec["mujoco"]) == {"tool", "world"} and rec["mujoco"]["tool"]["n"] == 2
+    chosen = next(c for c in rec["candidates"] if c["source"] == rec["result"]["chosen"])
+    assert chosen["admittance"] == rec["result"]["admittance"]
+    assert "insertion design:" in summary(rec)
+
+
+@pytest.mark.parametrize("args,words", [
+    (["--force-max", "-1"], "--force-max must be a positive number, got -1.0"),
+    (["--train-starts", "0"], "--train-starts must be an integer ≥ 1, got 0"),
+    (["--validate", "-5"], "--validate must be an integer ≥ 0, got -5"),
+])
+def test_bad_insertion_options_are_one_line_and_write_nothing(tmp_path, args, words):
+    out = tmp_path / "rec.json"
+    p = subprocess.run([sys.executable, "-m", "admlib", "optimize", "--objective", "insertion",
+                        "--shape", "rect", "--ar", "6", "--out", str(out), *args],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.strip().splitlines() == [f"error: {words}"]
+    assert not out.exists() and not list(tmp_path.iterdir())
