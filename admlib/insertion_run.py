@@ -16,10 +16,12 @@ One call designs A for the insertion and says what was shown:
    judged on its own paths, the rounds, the binding configurations when no candidate
    closed, the validation and the time of each phase.
 
-Status: ``closed`` (the chosen A is certified on the unassembled extremals and the grid,
-no training path fails and no configuration its own paths visit violates a margin),
-``open`` (certified, but not closed when the rounds ran out) or ``infeasible`` (no
-candidate is certified).  The validation is reported beside it, never folded into it:
+Status, over every candidate (the loop's rounds and the seeds): ``closed`` (one is
+certified on the unassembled extremals and the grid, fails no training path, and no
+configuration its own paths visit violates a margin; the chosen A is the closed one of
+least worst Vm), ``open`` (none closed, one certified) or ``infeasible`` (none
+certified); with none closed the chosen A is the candidate with the fewest training
+failures.  ``loop_status`` is the loop's own last round's (§17.8).  The validation is reported beside it, never folded into it:
 ``validation.passed`` is whether every frame's failure bound is below 0.1 %.
 
 Units: lengths in peg widths W, time in W of nominal travel, the contact force φ in the
@@ -166,7 +168,9 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
         "force_max": force_max,
         "minimised": MINIMISED,
         "normalisation": NORMALISATION,
-        "status": c.status,
+        "status": ("closed" if any(x["closed"] for x in cands) else
+                   "open" if any(x["certified"] for x in cands) else "infeasible"),
+        "loop_status": c.status,
         "result": {"admittance": chosen["admittance"], "chosen": chosen["source"],
                    "vm_worst": chosen["vm_worst"], "certified": chosen["certified"],
                    "closed": chosen["closed"], "failures": chosen["failures"]},

@@ -31,6 +31,9 @@ def test_the_record_validates_and_round_trips(small_record):
     check_insertion_record(doc)
     assert doc["frames"] == ["tool", "world"] and doc["force_max"] is None
     assert doc["status"] in ("closed", "open", "infeasible")
+    assert doc["status"] == ("closed" if any(c["closed"] for c in doc["candidates"]) else
+                             "open" if any(c["certified"] for c in doc["candidates"]) else
+                             "infeasible")
     assert "worst velocity metric" in doc["minimised"] and doc["normalisation"].startswith("a11 = 1")
     A = np.array(doc["result"]["admittance"])
     assert A[0, 0] == 1.0 and np.all(np.linalg.eigvalsh(A) > 0)
