@@ -43,6 +43,8 @@ COMMANDS = {
     "simulate": ("admlib.simulate.cli", "insertion rollouts of one task under one admittance"),
     "rollouts": ("admlib.simulate.montecarlo", "refresh the Monte Carlo insertions "
                                                "(data/rollouts)"),
+    "insertion-runs": ("admlib.insertion_run", "the insertion design of the 18 rollout tasks "
+                                               "(data/runs/<shape>/insertion)"),
     "sweep": ("admlib.sweep_cli", "run a sweep over shapes × AR × μ × objective"),
     "runs": ("admlib.sweep_cli", "refresh the thesis's full data set (1,800 runs)"),
     "figures": ("admlib.figures.driver", "regenerate the thesis figures from the cached runs"),

@@ -38,7 +38,7 @@ from .geometry import Task
 from .paths import DATA_DIR
 
 __all__ = ["SCHEMA", "SEED_KINDS", "MINIMISED", "design_insertion", "seed_admittances",
-           "check_insertion_record", "summary"]
+           "check_insertion_record", "summary", "record_path", "add_commands"]
 
 SCHEMA = "admlib.insertion/1"
 SEED_KINDS = ("identity", "rcc", "velocity", "friction", "rcc-tuned")
@@ -227,3 +227,106 @@ def summary(rec: dict) -> str:
         lines.append("  binding: " + "; ".join(f"{b['state']} {b['kind']} ({b['frame']})"
                                                for b in rec["binding"][:6]))
     return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------
+# The set: the insertion design of the 18 rollout tasks (``insertion-runs``)
+# ----------------------------------------------------------------------------
+SET_SHAPES, SET_AR, SET_MU = ("rect", "tri", "stake"), (2.0, 6.0, 12.0), (0.3, 0.7)
+
+
+def record_path(task: Task, frames, data_dir=DATA_DIR):
+    """``data/runs/<shape>/insertion/<shape>-arAA.AA-muM.MM-<frames>.json``."""
+    from pathlib import Path
+    tag = "both" if len(frames) == 2 else frames[0]
+    return (Path(data_dir) / "runs" / task.shape / "insertion" /
+            f"{task.shape}-ar{task.aspect_ratio:05.2f}-mu{task.mu:.2f}-{tag}.json")
+
+
+def _current(path, task, settings) -> bool:
+    """A record at ``path`` made from the same task, settings, admlib and simulator
+    versions (its cache key) that validates."""
+    import json
+    from . import __version__
+    from .simulate.core import SIM_VERSION
+    try:
+        rec = check_insertion_record(json.loads(path.read_text()))
+    except Exception:
+        return False
+    s = rec["settings"]
+    return (rec["task"] == task.to_json() and rec["provenance"]["admlib"] == __version__
+            and rec["provenance"]["simulator_version"] == SIM_VERSION
+            and all(s.get(k) == v for k, v in settings.items()))
+
+
+def _one(job):
+    task, frames, kw, path = job
+    from .records import dumps, write_text_atomic
+    rec = check_insertion_record(design_insertion(task, frames=frames, **kw))
+    write_text_atomic(dumps(rec), path)
+    return str(path), rec["status"], rec["provenance"]["timings_s"]["total"]
+
+
+def cmd_insertion_runs(a) -> int:
+    import sys
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from .errors import AdmlibError
+    from .geometry import make_task
+    from .sweep import parse_range
+    shapes = [s.strip() for s in a.shape.split(",") if s.strip()]
+    for sh in shapes:
+        if sh not in SET_SHAPES:
+            raise AdmlibError(f"--shape must be of {', '.join(SET_SHAPES)}, got {sh!r}")
+    ars, mus = parse_range(a.ar), parse_range(a.mu)
+    if a.workers < 1:
+        raise AdmlibError(f"--workers must be ≥ 1, got {a.workers}")
+    frames = ("tool", "world") if a.frames == "both" else (a.frames,)
+    kw = dict(force_max=a.force_max, train_starts=a.train_starts, rounds=a.rounds,
+              validate_n=a.validate, mujoco=a.mujoco, seed=a.seed)
+    keyed = {"train_starts": a.train_starts, "rounds": a.rounds, "seed": a.seed,
+             "validate": a.validate, "mujoco": a.mujoco}
+    jobs, cached = [], 0
+    for sh in shapes:
+        for ar in ars:
+            for mu in mus:
+                task = make_task(sh, ar, mu)
+                path = record_path(task, frames, a.data_dir)
+                if _current(path, task, {**keyed}) and not a.recompute:
+                    cached += 1
+                    continue
+                jobs.append((task, frames, kw, path))
+    print(f"insertion-runs: {len(jobs)} to run, {cached} current", file=sys.stderr, flush=True)
+    done = 0
+    with ProcessPoolExecutor(max_workers=a.workers) as ex:
+        futs = [ex.submit(_one, j) for j in jobs]
+        try:
+            for f in as_completed(futs):
+                path, status, wall = f.result()
+                done += 1
+                print(f"[{done}/{len(jobs)}] {status:10} {wall:7.0f} s  {path}", file=sys.stderr,
+                      flush=True)
+        except KeyboardInterrupt:
+            for f in futs:
+                f.cancel()
+            raise
+    return 0
+
+
+def add_commands(sub):
+    """Register ``insertion-runs`` on an argparse subparsers object (see admlib.cli)."""
+    r = sub.add_parser("insertion-runs", help="the insertion design of the 18 rollout tasks "
+                       "(data/runs/<shape>/insertion)")
+    r.add_argument("--shape", default=",".join(SET_SHAPES))
+    r.add_argument("--ar", default=",".join(f"{x:g}" for x in SET_AR))
+    r.add_argument("--mu", default=",".join(f"{x:g}" for x in SET_MU))
+    r.add_argument("--frames", choices=("tool", "world", "both"), default="both")
+    r.add_argument("--force-max", type=float, default=None)
+    r.add_argument("--train-starts", type=int, default=100)
+    r.add_argument("--rounds", type=int, default=3)
+    r.add_argument("--validate", type=int, default=3000)
+    r.add_argument("--mujoco", type=int, default=200)
+    r.add_argument("--seed", type=int, default=1)
+    r.add_argument("--workers", type=int, default=2, help="local worker processes")
+    r.add_argument("--recompute", action="store_true", help="recompute current records too")
+    r.add_argument("--data-dir", default=str(DATA_DIR))
+    r.set_defaults(fn=cmd_insertion_runs)

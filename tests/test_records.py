@@ -224,7 +224,17 @@ def test_a_bad_task_file_names_the_field(change, msg):
 
 
 def _data_records():
-    return sorted((Path(__file__).parent.parent / "data" / "runs").glob("*/*/*.json"))
+    """The committed run records (the insertion designs are another schema, below)."""
+    return sorted(p for p in (Path(__file__).parent.parent / "data" / "runs").glob("*/*/*.json")
+                  if p.parent.name != "insertion")
+
+
+def test_every_insertion_record_in_data_validates_against_its_schema():
+    from admlib.insertion_run import check_insertion_record
+    files = sorted((Path(__file__).parent.parent / "data" / "runs").glob("*/insertion/*.json"))
+    for f in files:
+        rec = check_insertion_record(json.loads(f.read_text()))
+        assert f.name.startswith(f"{rec['task']['shape']}-ar{rec['task']['aspect_ratio']:05.2f}")
 
 
 def test_every_record_in_data_validates_against_the_schema():
