@@ -253,7 +253,7 @@ def _current(path, task, settings) -> bool:
         rec = check_insertion_record(json.loads(path.read_text()))
     except Exception:
         return False
-    s = rec["settings"]
+    s = {**rec["settings"], "force_max": rec["force_max"], "frames": rec["frames"]}
     return (rec["task"] == task.to_json() and rec["provenance"]["admlib"] == __version__
             and rec["provenance"]["simulator_version"] == SIM_VERSION
             and all(s.get(k) == v for k, v in settings.items()))
@@ -284,14 +284,16 @@ def cmd_insertion_runs(a) -> int:
     kw = dict(force_max=a.force_max, train_starts=a.train_starts, rounds=a.rounds,
               validate_n=a.validate, mujoco=a.mujoco, seed=a.seed)
     keyed = {"train_starts": a.train_starts, "rounds": a.rounds, "seed": a.seed,
-             "validate": a.validate, "mujoco": a.mujoco}
+             "validate": a.validate, "mujoco": a.mujoco, "select": {},
+             "seed_kinds": list(SEED_KINDS)}
     jobs, cached = [], 0
     for sh in shapes:
         for ar in ars:
             for mu in mus:
                 task = make_task(sh, ar, mu)
                 path = record_path(task, frames, a.data_dir)
-                if _current(path, task, {**keyed}) and not a.recompute:
+                if _current(path, task, {**keyed, "force_max": a.force_max, "frames": list(frames)}) \
+                        and not a.recompute:
                     cached += 1
                     continue
                 jobs.append((task, frames, kw, path))

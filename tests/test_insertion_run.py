@@ -77,3 +77,25 @@ def test_bad_insertion_options_are_one_line_and_write_nothing(tmp_path, args, wo
     assert p.returncode == 2, p.stderr
     assert p.stderr.strip().splitlines() == [f"error: {words}"]
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_insertion_runs_keeps_a_current_record_and_refuses_a_bad_shape(small_record, tmp_path):
+    """A record with the command's task, settings and versions is current: nothing to
+    run, the file untouched; a bad --shape is one line, exit status 2."""
+    from admlib.insertion_run import record_path
+    task, rec = small_record
+    rec = json.loads(dumps(rec))
+    rec["settings"].update(select={}, seed_kinds=["identity", "rcc", "velocity", "friction",
+                                                   "rcc-tuned"])
+    p = record_path(task, ("tool", "world"), tmp_path)
+    p.parent.mkdir(parents=True)
+    p.write_text(dumps(rec))
+    args = [sys.executable, "-m", "admlib", "insertion-runs", "--shape", "rect", "--ar", "6",
+            "--mu", "0.3", "--train-starts", "4", "--rounds", "0", "--mujoco", "2",
+            "--data-dir", str(tmp_path), "--workers", "1"]
+    r = subprocess.run([*args, "--validate", "6"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "0 to run, 1 current" in r.stderr, r.stderr
+    r = subprocess.run([*args, "--validate", "6", "--shape", "hex"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.strip() == "error: --shape must be of rect, tri, stake, got 'hex'"
+    assert p.read_text() == dumps(rec)
