@@ -6,7 +6,7 @@ STAMP := $(VENV)/.stamp
 PYTEST_ARGS ?=
 TEST_WORKERS ?= 2
 
-.PHONY: venv test figures runs rollouts bench clean distclean
+.PHONY: venv test figures runs rollouts insertion-runs bench clean distclean
 
 $(STAMP): environment.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,9 @@ runs: $(STAMP)
 
 rollouts: $(STAMP)
 	$(VPY) -m admlib rollouts $(if $(WORKERS),--workers $(WORKERS),) $(ROLLOUT_ARGS)
+
+insertion-runs: $(STAMP)
+	$(VPY) -m admlib insertion-runs $(if $(WORKERS),--workers $(WORKERS),) $(INSERTION_ARGS)
 
 bench: $(STAMP)
 	@set -e; for f in benchmarks/bench_*.py; do \
