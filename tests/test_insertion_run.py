@@ -56,6 +56,9 @@ def test_the_validation_is_what_a_rerun_of_its_admittance_gives(small_record):
         v = rec["validation"]["by_frame"][f]
         assert v["assembled"] == int(np.sum(r.outcome == 0))
         assert v["phi_max"] == pytest.approx(float(np.max(r.phi_max)), rel=1e-12)
+        ok = (r.outcome == 0) & np.isfinite(r.first_contact)
+        assert v["time_from_contact_median"] == pytest.approx(
+            float(np.median((r.time - r.first_contact)[ok])), rel=1e-12)
         assert 0 < v["failure_upper_95"] <= 1
     assert rec["validation"]["passed"] is False          # 6 starts cannot bound 0.1 %
     assert set(rec["mujoco"]) == {"tool", "world"} and rec["mujoco"]["tool"]["n"] == 2

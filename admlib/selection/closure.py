@@ -225,8 +225,9 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
 
 @dataclass
 class Validation:
-    """Fresh-start success of one A per frame: ``n``, ``assembled``, outcome counts and
-    the 95 % upper bound on the failure rate."""
+    """Fresh-start success of one A per frame: ``n``, ``assembled``, outcome counts, the
+    95 % upper bound on the failure rate, the peak φ and the median time from the first
+    contact over the assembled paths."""
 
     n: int
     seed: int
@@ -246,7 +247,9 @@ def validate(task: Task, A, *, frames=FRAMES, n: int = 3000, seed: int = 1,
     for f, r in res.items():
         o = np.asarray(r.outcome)
         ok = int(np.sum(o == 0))
+        tfc = (np.asarray(r.time) - np.asarray(r.first_contact))[(o == 0) & np.isfinite(r.first_contact)]
         by[f] = {"assembled": ok, "outcomes": {k: int(np.sum(o == i)) for i, k in enumerate(OUTCOMES)},
                  "failure_upper_95": failure_upper_bound(n - ok, n),
-                 "phi_max": float(np.nanmax(r.phi_max)) if len(o) else 0.0}
+                 "phi_max": float(np.nanmax(r.phi_max)) if len(o) else 0.0,
+                 "time_from_contact_median": float(np.median(tfc)) if len(tfc) else None}
     return Validation(n, seed, by)
