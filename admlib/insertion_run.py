@@ -99,9 +99,9 @@ def _scaled(A) -> list:
 
 
 def _mujoco_check(task, A, frames, n, seed):
-    from .selection.closure import VALIDATION_STREAM, _starts
+    from .selection.closure import validation_starts
     from .simulate.mjengine import simulate_mujoco
-    starts = _starts(task, n, seed, VALIDATION_STREAM)
+    starts = validation_starts(task, n, seed)
     out = {}
     for f in frames:
         r = simulate_mujoco(task, A, starts, nominal_frame=f)

@@ -49,7 +49,8 @@ def main(argv=None):
                     help="work through the records in reverse order (a second process)")
     ap.add_argument("--out", default=None, help="JSON lines, one per re-certified record")
     args = ap.parse_args(argv)
-    files = sorted(Path(args.data, "runs").rglob("*.json"))
+    files = sorted(f for f in Path(args.data, "runs").rglob("*.json")
+                   if f.parent.name != "insertion")       # the insertion designs: another schema
     recs = [(f, json.loads(f.read_text())) for f in files]     # validated when rewritten
     recs = [(f, r) for f, r in recs if r["result"]["status"] != "failed"]
     print(f"{len(recs)} records under {args.data}/runs")

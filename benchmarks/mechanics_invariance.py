@@ -29,7 +29,7 @@ import numpy as np
 
 
 def _records(every):
-    files = sorted(glob.glob("data/runs/*/*/*.json"))
+    files = sorted(f for f in glob.glob("data/runs/*/*/*.json") if "/insertion/" not in f)
     return files[::every]
 
 

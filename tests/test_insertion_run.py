@@ -46,11 +46,11 @@ def test_the_record_validates_and_round_trips(small_record):
 def test_the_validation_is_what_a_rerun_of_its_admittance_gives(small_record):
     """The record's counts come from the chosen A: simulating its A on the same fresh
     starts (the validation stream) gives them again, start for start."""
-    from admlib.selection.closure import VALIDATION_STREAM, _starts
+    from admlib.selection.closure import validation_starts
     from admlib.simulate import simulate
     task, rec = small_record
     A = np.array(rec["result"]["admittance"])
-    q = _starts(task, 6, rec["settings"]["seed"], VALIDATION_STREAM)
+    q = validation_starts(task, 6, rec["settings"]["seed"])
     for f in rec["frames"]:
         r = simulate(task, A, q, nominal_frame=f)
         v = rec["validation"]["by_frame"][f]

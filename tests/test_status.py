@@ -188,8 +188,10 @@ def test_no_function_over_80_lines():
 
 
 def _committed():
+    """The committed run records (not the insertion designs, another schema)."""
     for f in sorted((ROOT / "data" / "runs").glob("*/*/*.json")):
-        yield f, json.loads(f.read_text())
+        if f.parent.name != "insertion":
+            yield f, json.loads(f.read_text())
 
 
 def test_every_committed_friction_record_is_certified_at_its_mu_max():

@@ -48,6 +48,7 @@ from .insertion import (InsertionProblem, InsertionSelection, U_MIN, evaluate_in
                         select_insertion, unassembled, worst_rows)
 
 __all__ = ["Closure", "Validation", "close_over_paths", "visited_configs", "validate",
+           "validation_starts",
            "failure_upper_bound", "TRAIN_STREAM", "VALIDATION_STREAM"]
 
 TRAIN_STREAM, VALIDATION_STREAM = 17_001, 17_002     # seed streams apart from chapter 8's
@@ -63,6 +64,11 @@ def failure_upper_bound(failures: int, n: int, level: float = 0.95) -> float:
 def _starts(task: Task, n: int, seed: int, stream: int) -> np.ndarray:
     from ..simulate.starts import draw_starts
     return draw_starts(task, n, np.random.default_rng(np.random.SeedSequence([seed, stream])))
+
+
+def validation_starts(task: Task, n: int, seed: int = 1) -> np.ndarray:
+    """The n fresh starts :func:`validate` draws (their own seed stream)."""
+    return _starts(task, n, seed, VALIDATION_STREAM)
 
 
 def visited_configs(task: Task, res) -> ConfigSet:
