@@ -99,10 +99,9 @@ def cmd_optimize_insertion(a, task) -> int:
     """``optimize --objective insertion``: the path-closed design of
     :mod:`admlib.insertion_run`, its record to ``--out`` (written whole, or not at all)
     and/or stdout, and a summary on stderr."""
-    from .insertion_run import check_insertion_record, design_insertion, summary
+    from .insertion_run import check_insertion_record, design_insertion, frames_arg, summary
     from .records import dumps, write_text_atomic
-    frames = ("tool", "world") if a.frames == "both" else (a.frames,)
-    rec = design_insertion(task, frames=frames, force_max=a.force_max,
+    rec = design_insertion(task, frames=frames_arg(a.frames), force_max=a.force_max,
                            train_starts=a.train_starts, rounds=a.rounds,
                            validate_n=a.validate, mujoco=a.mujoco, seed=a.seed,
                            log=lambda m: print(m, file=sys.stderr, flush=True))

@@ -36,9 +36,10 @@ import numpy as np
 
 from .geometry import Task
 from .paths import DATA_DIR
+from .records import check_insertion_record
 
 __all__ = ["SCHEMA", "SEED_KINDS", "MINIMISED", "design_insertion", "seed_admittances",
-           "check_insertion_record", "summary", "record_path", "add_commands"]
+           "check_insertion_record", "summary", "record_path", "frames_arg", "add_commands"]
 
 SCHEMA = "admlib.insertion/1"
 SEED_KINDS = ("identity", "rcc", "velocity", "friction", "rcc-tuned")
@@ -91,6 +92,11 @@ def seed_admittances(task: Task, data_dir=DATA_DIR, kinds=SEED_KINDS) -> tuple[l
         names.append(k)
         mats.append(np.asarray(A, float))
     return names, mats, notes
+
+
+def frames_arg(value: str) -> tuple:
+    """The frames of a ``--frames tool|world|both`` option."""
+    return ("tool", "world") if value == "both" else (value,)
 
 
 def _scaled(A) -> list:
@@ -160,6 +166,8 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
     mj = _mujoco_check(task, A, frames, mujoco, seed) if mujoco else None
     timings["mujoco"] = round(time.perf_counter() - t, 3)
     timings["total"] = round(time.perf_counter() - wall, 3)
+    status = ("closed" if any(x["closed"] for x in cands) else
+              "open" if any(x["certified"] for x in cands) else "infeasible")
     rec = {
         "schema": SCHEMA,
         "objective": "insertion",
@@ -168,15 +176,14 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
         "force_max": force_max,
         "minimised": MINIMISED,
         "normalisation": NORMALISATION,
-        "status": ("closed" if any(x["closed"] for x in cands) else
-                   "open" if any(x["certified"] for x in cands) else "infeasible"),
+        "status": status,
         "loop_status": c.status,
         "result": {"admittance": chosen["admittance"], "chosen": chosen["source"],
                    "vm_worst": chosen["vm_worst"], "certified": chosen["certified"],
                    "closed": chosen["closed"], "failures": chosen["failures"]},
         "candidates": cands,
         "rounds": [{**r, "admittance": _scaled(r["admittance"])} for r in c.rounds],
-        "binding": [] if c.status == "closed" else c.selection.binding,
+        "binding": [] if status == "closed" else c.selection.binding,
         "seeds": {"used": names, "missing": notes},
         "validation": val,
         "mujoco": mj,
@@ -188,18 +195,6 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
     }
     if val is not None:
         rec["validation"]["failure_upper_95_if_none_fail"] = failure_upper_bound(0, validate_n)
-    return rec
-
-
-def check_insertion_record(rec: dict) -> dict:
-    """The record if it validates against ``insertion-record.schema.json``, else
-    :class:`admlib.records.RecordError` naming the first fault."""
-    from .records import RecordError, validator
-    errs = sorted(validator("insertion-record").iter_errors(rec), key=lambda e: list(e.path))
-    if errs:
-        e = errs[0]
-        where = ".".join(str(p) for p in e.path) or "(top)"
-        raise RecordError(f"insertion record {where}: {e.message}")
     return rec
 
 
@@ -280,20 +275,19 @@ def cmd_insertion_runs(a) -> int:
     ars, mus = parse_range(a.ar), parse_range(a.mu)
     if a.workers < 1:
         raise AdmlibError(f"--workers must be ≥ 1, got {a.workers}")
-    frames = ("tool", "world") if a.frames == "both" else (a.frames,)
+    frames = frames_arg(a.frames)
     kw = dict(force_max=a.force_max, train_starts=a.train_starts, rounds=a.rounds,
               validate_n=a.validate, mujoco=a.mujoco, seed=a.seed)
     keyed = {"train_starts": a.train_starts, "rounds": a.rounds, "seed": a.seed,
              "validate": a.validate, "mujoco": a.mujoco, "select": {},
-             "seed_kinds": list(SEED_KINDS)}
+             "seed_kinds": list(SEED_KINDS), "force_max": a.force_max, "frames": list(frames)}
     jobs, cached = [], 0
     for sh in shapes:
         for ar in ars:
             for mu in mus:
                 task = make_task(sh, ar, mu)
                 path = record_path(task, frames, a.data_dir)
-                if _current(path, task, {**keyed, "force_max": a.force_max, "frames": list(frames)}) \
-                        and not a.recompute:
+                if not a.recompute and _current(path, task, keyed):
                     cached += 1
                     continue
                 jobs.append((task, frames, kw, path))

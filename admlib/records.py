@@ -36,7 +36,7 @@ from .metric import ideal_twist, velocity_metric
 from .motion import resolve_motion
 from .reduction import constraint_margins
 
-__all__ = ["csv_value", "SCHEMA", "RecordError", "check_record", "check_task", "validator", "read_record",
+__all__ = ["csv_value", "SCHEMA", "RecordError", "check_record", "check_insertion_record", "check_task", "validator", "read_record",
            "read_task", "write_record", "recompute", "evaluate_on_task", "same_geometry", "task_key", "dumps", "write_text_atomic"]
 
 SCHEMA = "admlib.run/1"
@@ -180,6 +180,15 @@ def _check_admittance(A, where: str):
     if ev <= 0:
         raise RecordError(f"record {where} is not positive definite: smallest eigenvalue "
                           f"{ev:.6g}")
+
+
+def check_insertion_record(rec: dict) -> dict:
+    """Validate an insertion record (:mod:`admlib.insertion_run`) against
+    ``insertion-record.schema.json``, and its ``result.admittance`` as symmetric positive
+    definite; return it, or raise RecordError naming the path of the bad value."""
+    _validate(rec, "insertion-record", "insertion record")
+    _check_admittance(rec["result"]["admittance"], "result.admittance")
+    return rec
 
 
 def check_task(task: dict) -> dict:

@@ -247,7 +247,7 @@ def validate(task: Task, A, *, frames=FRAMES, n: int = 3000, seed: int = 1,
              max_steps: int = 20000) -> Validation:
     """Simulate n fresh validation starts (their own seed stream) in every frame."""
     from ..simulate import OUTCOMES
-    starts = _starts(task, n, seed, VALIDATION_STREAM)
+    starts = validation_starts(task, n, seed)
     res = _simulate(task, np.asarray(A, float), starts, frames, False, max_steps)
     by = {}
     for f, r in res.items():

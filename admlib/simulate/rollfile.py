@@ -45,6 +45,12 @@ TABLES = ("last_state", "branch", "reason")
 OPTIONAL = {"penetration": "float"}
 
 
+def _kinds(paths) -> dict:
+    """The column kinds a file's ``paths`` must have: :data:`COLUMNS` and the
+    :data:`OPTIONAL` ones it holds."""
+    return {**COLUMNS, **{k: v for k, v in OPTIONAL.items() if k in paths}}
+
+
 class RolloutError(ValueError):
     """A rollout cache file that is unreadable, malformed or fails its checksum."""
 
@@ -84,11 +90,11 @@ def doc_columns(res) -> tuple[dict, dict]:
     for k in OPTIONAL:
         if getattr(res, k, None) is not None:
             cols[k] = np.asarray(getattr(res, k), float)
-    kinds = {**COLUMNS, **OPTIONAL}
+    kinds = _kinds(cols)
     for k, kind in kinds.items():
-        if k in cols and kind.startswith("float"):
+        if kind.startswith("float"):
             cols[k] = [round_sig(float(v)) for v in cols[k]]
-    return tables, {k: cols[k] for k in kinds if k in cols}
+    return tables, {k: cols[k] for k in kinds}
 
 
 _KIND_OK = {
@@ -122,7 +128,7 @@ def check_doc(doc) -> dict:
         raise RolloutError(f"rollout file outcomes {doc['outcomes']!r} are not {list(OUTCOMES)}")
     n = doc["starts"].get("n")
     P = doc["paths"]
-    for k, kind in {**COLUMNS, **{k: v for k, v in OPTIONAL.items() if k in P}}.items():
+    for k, kind in _kinds(P).items():
         col = P.get(k)
         if not isinstance(col, list) or len(col) != n:
             raise RolloutError(f"rollout column {k} must hold {n} values, got "
@@ -195,7 +201,7 @@ def columns(doc) -> dict:
     :data:`OPTIONAL` ones the file has; the table columns also as their strings,
     ``<name>_text``."""
     out = {}
-    for k, kind in {**COLUMNS, **{k: v for k, v in OPTIONAL.items() if k in doc["paths"]}}.items():
+    for k, kind in _kinds(doc["paths"]).items():
         v = doc["paths"][k]
         if kind.startswith("float"):
             out[k] = np.array([np.nan if x is None else x for x in v], float)
