@@ -126,6 +126,18 @@ def test_summary_has_the_issue_columns_and_a_row_per_task_and_admittance(tmp_pat
     assert parsed[0]["starts"] == 6 and isinstance(parsed[0]["mu"], float)
 
 
+def test_a_run_of_some_kinds_keeps_the_other_rows_of_the_summary(tmp_path):
+    """The committed summary once held only the last run's rows (the MuJoCo set's): the
+    summary is of the cache, in one order, whatever ran last."""
+    rcc, ident = _specs(starts=4)
+    _run([ident], tmp_path)
+    _run([rcc], tmp_path)
+    one_by_one = (tmp_path / "rollouts" / "summary.csv").read_text()
+    assert [r["admittance"] for r in _rows(tmp_path)] == ["rcc", "identity"]
+    M.write_summary([], tmp_path)
+    assert (tmp_path / "rollouts" / "summary.csv").read_text() == one_by_one
+
+
 def test_summary_agrees_with_the_simulator_on_the_same_starts(tmp_path):
     spec = _specs(starts=10)[1]
     _run([spec], tmp_path)

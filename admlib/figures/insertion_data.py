@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..paths import SMOKE_CACHE
-from ..simulate.admittances import DATA_DIR, KINDS, TUNE_RATIOS, rcc_admittance
+from ..simulate.admittances import DATA_DIR, KINDS, THESIS_KINDS, TUNE_RATIOS, rcc_admittance
 from ..simulate.core import OUTCOMES, simulate
 from ..simulate.montecarlo import (ENGINES, FRAMES, MC_KINDS, MC_STARTS, load_rollouts,
                                    mc_specs, run_rollouts, spec_starts)
@@ -46,7 +46,7 @@ SMOKE_MJ_STARTS = 4          # MuJoCo starts per smoke file (the first of the 12
 MJ_STARTS = 200              # MuJoCo starts per file of the full set
 PATH_AR, PATH_MU = 6.0, 0.3  # the task of the path strips and the animations
 NAMES = {"velocity": "velocity-selected", "friction": "friction-selected", "rcc": "RCC",
-         "identity": "identity", "rcc-tuned": "tuned RCC"}
+         "identity": "identity", "rcc-tuned": "tuned RCC", "insertion": "insertion-designed"}
 FRAME_NAMES = {"tool": "tool frame (along the peg's axis)",
                "world": "world frame (straight down)"}
 ENGINE_NAMES = {"quasistatic": "quasi-static", "mujoco": "MuJoCo"}
@@ -230,25 +230,26 @@ class MonteCarlo:
 
 
 def specs(smoke=False, kinds=None) -> list:
-    """The chapter's specs: every kind (smoke: the four of ``MC_KINDS``; rcc-tuned's
-    tuning is too long for a smoke run) in both frames, quasi-static with
+    """Chapter 8's specs: the kinds of ``THESIS_KINDS`` (smoke: the four of ``MC_KINDS``;
+    rcc-tuned's tuning is too long for a smoke run), or ``kinds``, in both frames, quasi-static with
     :data:`MC_STARTS` starts and MuJoCo with :data:`MJ_STARTS` (smoke: AR
     :data:`SMOKE_AR`, :data:`SMOKE_STARTS` and :data:`SMOKE_MJ_STARTS`)."""
-    kinds = kinds or (MC_KINDS if smoke else KINDS)
+    kinds = kinds or (MC_KINDS if smoke else THESIS_KINDS)
     kw = dict(ars=SMOKE_AR) if smoke else {}
     n_qs, n_mj = (SMOKE_STARTS, SMOKE_MJ_STARTS) if smoke else (MC_STARTS, MJ_STARTS)
     return (mc_specs(kinds=kinds, frames=FRAMES, starts=n_qs, **kw)
             + mc_specs(kinds=kinds, frames=FRAMES, starts=n_mj, engine="mujoco", **kw))
 
 
-def load(data_dir=None, *, smoke=False, recompute=False, allow_missing=False, log=None):
+def load(data_dir=None, *, smoke=False, recompute=False, allow_missing=False, log=None,
+         kinds=None):
     """The chapter's rollouts (:func:`specs`).  ``smoke``: computed here into the smoke
     run cache (its runs computed too, through :func:`admlib.figures.load_runs`);
     otherwise the full set from ``data_dir`` (default data/), computed if
     ``recompute``, missing files skipped if ``allow_missing`` and an error naming them
     and ``make rollouts`` otherwise."""
     log = log or (lambda m: None)
-    sp = specs(smoke)
+    sp = specs(smoke, kinds)
     if smoke:
         from .runs import load_runs
         data_dir = Path(data_dir) if data_dir else SMOKE_CACHE

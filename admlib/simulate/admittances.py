@@ -24,6 +24,10 @@ cache, remote-centre-compliance wrists, and the identity (docs/theory.md §9).
   by success rate, then median insertion time, on tuning starts drawn from their own
   seed stream (:mod:`admlib.simulate.tuning`).
 - ``identity``: A = I at the top-centre.
+- ``insertion``: the A of the task's insertion record
+  ``data/runs/<shape>/insertion/<task>-both.json`` (``optimize --objective insertion``
+  for both approach frames, no force bound: :mod:`admlib.insertion_run`), whatever its
+  status; the record says whether it closed.
 
 A is referred to the top-centre, A = Tᵀ·A_T·T with the centre's offset, and scaled so
 that a11 = 1 (the motion is invariant to the scale, docs/theory.md §9).
@@ -49,11 +53,12 @@ import numpy as np
 from ..geometry import Task
 from ..screws import AdmittanceError, check_admittance
 
-__all__ = ["KINDS", "MissingRecord", "admittance", "rcc_admittance", "device_admittance",
+__all__ = ["KINDS", "THESIS_KINDS", "MissingRecord", "insertion_record", "admittance", "rcc_admittance", "device_admittance",
            "rcc_ratio", "selected_record", "DATA_DIR", "RCC_DEVICE", "RCC_WIDTH_MM",
            "TUNE_RATIOS", "TUNE_DEPTHS"]
 
-KINDS = ("velocity", "friction", "rcc", "identity", "rcc-tuned")
+KINDS = ("velocity", "friction", "rcc", "identity", "rcc-tuned", "insertion")
+THESIS_KINDS = KINDS[:5]        # chapter 8's: the thesis's two, the RCCs and the identity
 from ..paths import DATA_DIR   # admlib/paths.py: the repository's folders
 
 # ATI 9115-001-A as quoted by a secondary source (see the module doc): N/mm, N·m/rad
@@ -137,6 +142,22 @@ def selected_record(task: Task, objective: str, data_dir=DATA_DIR) -> tuple[Path
     return p, rec
 
 
+def insertion_record(task: Task, data_dir=DATA_DIR) -> tuple[Path, dict]:
+    """The task's insertion record for both approach frames without a force bound:
+    (path, record); raises :class:`MissingRecord` naming the path when there is none."""
+    import json
+    from ..insertion_run import record_path
+    from ..records import check_insertion_record
+    p = record_path(task, ("tool", "world"), data_dir)
+    if not p.exists():
+        raise MissingRecord(f"no insertion record for {task.shape} AR {task.aspect_ratio:g} "
+                            f"μ {task.mu:g}: {p} (make insertion-runs)")
+    rec = check_insertion_record(json.loads(p.read_text()))
+    if rec["task"] != task.to_json() or rec["force_max"] is not None:
+        raise MissingRecord(f"the insertion record {p} is not of this task without a force bound")
+    return p, rec
+
+
 def admittance(task: Task, kind: str, data_dir=DATA_DIR) -> np.ndarray:
     """A of a kind in :data:`KINDS`, or of the run record at path ``kind``."""
     if kind == "identity":
@@ -148,6 +169,8 @@ def admittance(task: Task, kind: str, data_dir=DATA_DIR) -> np.ndarray:
                          "admlib.simulate.tuning.tune_rcc(task, ...)")
     if kind in ("velocity", "friction"):
         _, rec = selected_record(task, kind, data_dir)
+    elif kind == "insertion":
+        _, rec = insertion_record(task, data_dir)
     else:
         p = Path(kind)
         if not p.exists():

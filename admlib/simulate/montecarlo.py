@@ -2,7 +2,7 @@
 
 The set: rect, tri and stake × AR 2, 6, 12 × μ 0.3, 0.7, each under the admittances of
 :data:`admlib.simulate.admittances.KINDS` (velocity, friction, rcc, identity,
-rcc-tuned), in both nominal frames (``tool``, ``world``, :data:`FRAMES`), from
+rcc-tuned, insertion), in both nominal frames (``tool``, ``world``, :data:`FRAMES`), from
 ``starts`` (1,000) random starts per task (:func:`spec_starts`, the ``gap`` protocol
 of :mod:`admlib.simulate.starts` by default; ``height`` is the earlier one).  The
 starts of a task depend only on the task, the seed and the protocol, so every
@@ -40,6 +40,7 @@ admittance and frame of a task starts from the same poses (a paired comparison).
 from __future__ import annotations
 
 import os
+import re
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -48,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .admittances import DATA_DIR, KINDS, admittance, selected_record
+from .admittances import DATA_DIR, KINDS, admittance, insertion_record, selected_record
 from .core import OUTCOMES, SIM_VERSION, Settings, simulate
 from .rollfile import (COLUMNS, SCHEMA, SUMMARY_FIELDS, RolloutError, check_doc, columns,
                        digest, doc_columns, dumps_doc, read_doc, read_summary, starts_digest,
@@ -151,8 +152,9 @@ def resolve_admittance(spec: RolloutSpec, data_dir=DATA_DIR) -> tuple[list, str]
         return [], "rcc-tuned"
     task = spec.task()
     A = admittance(task, spec.admittance, data_dir)
-    if spec.admittance in ("velocity", "friction"):
-        p, _ = selected_record(task, spec.admittance, data_dir)
+    if spec.admittance in ("velocity", "friction", "insertion"):
+        p, _ = (insertion_record(task, data_dir) if spec.admittance == "insertion"
+                else selected_record(task, spec.admittance, data_dir))
         src = Path(p).relative_to(Path(data_dir)).as_posix()      # runs/<shape>/<objective>/…
     else:
         src = spec.admittance
@@ -240,8 +242,24 @@ def _matches(doc, spec, A, source, settings, digest=None) -> str:
 
 
 def write_summary(specs, data_dir=DATA_DIR) -> Path:
-    """``rollouts/summary.csv``: a row per cached rollout file of ``specs``."""
-    return _write_summary_paths([rollout_path(s, data_dir) for s in specs], data_dir)
+    """``rollouts/summary.csv``: a row per cached rollout file of the cache, those of
+    ``specs`` and every other one already there (a run of some kinds keeps the others'
+    rows), in one order whatever was run: engine, shape, AR, μ, kind, frame (the orders
+    of :data:`ENGINES`, :data:`MC_SHAPES`, :data:`KINDS`, :data:`FRAMES`)."""
+    root = Path(data_dir) / "rollouts"
+    paths = {rollout_path(s, data_dir) for s in specs}
+    paths |= {p for sh in MC_SHAPES for p in (root / sh).glob(f"{sh}-*.json")}
+    keyed = []
+    for p in paths:
+        m = _FILE_NAME.match(p.name)
+        if m and m[1] in MC_SHAPES and m[4] in KINDS:
+            keyed.append(((ENGINES.index(m[6] or "quasistatic"), MC_SHAPES.index(m[1]),
+                           float(m[2]), float(m[3]), KINDS.index(m[4]), FRAMES.index(m[5])), p))
+    return _write_summary_paths([p for _, p in sorted(keyed)], data_dir)
+
+
+# rollout_path's file name: shape, AR, μ, kind, frame and the engine suffix
+_FILE_NAME = re.compile(r"^([a-z]+)-ar([0-9.]+)-mu([0-9.]+)-(.+)-(tool|world)(?:-(mujoco))?\.json$")
 
 
 # ----------------------------------------------------------------------------
