@@ -230,12 +230,14 @@ def summary(rec: dict) -> str:
 SET_SHAPES, SET_AR, SET_MU = ("rect", "tri", "stake"), (2.0, 6.0, 12.0), (0.3, 0.7)
 
 
-def record_path(task: Task, frames, data_dir=DATA_DIR):
-    """``data/runs/<shape>/insertion/<shape>-arAA.AA-muM.MM-<frames>.json``."""
+def record_path(task: Task, frames, data_dir=DATA_DIR, force_max: float | None = None):
+    """``data/runs/<shape>/insertion/<shape>-arAA.AA-muM.MM-<frames>[-fmax<F>].json``: a
+    force bound F (φ, a11 = 1) has its own file, beside the unbounded design."""
     from pathlib import Path
     tag = "both" if len(frames) == 2 else frames[0]
+    fm = "" if force_max is None else f"-fmax{force_max:g}"
     return (Path(data_dir) / "runs" / task.shape / "insertion" /
-            f"{task.shape}-ar{task.aspect_ratio:05.2f}-mu{task.mu:.2f}-{tag}.json")
+            f"{task.shape}-ar{task.aspect_ratio:05.2f}-mu{task.mu:.2f}-{tag}{fm}.json")
 
 
 def _current(path, task, settings) -> bool:
@@ -286,7 +288,7 @@ def cmd_insertion_runs(a) -> int:
         for ar in ars:
             for mu in mus:
                 task = make_task(sh, ar, mu)
-                path = record_path(task, frames, a.data_dir)
+                path = record_path(task, frames, a.data_dir, a.force_max)
                 if not a.recompute and _current(path, task, keyed):
                     cached += 1
                     continue

@@ -91,6 +91,9 @@ def test_insertion_runs_keeps_a_current_record_and_refuses_a_bad_shape(small_rec
     rec["settings"].update(select={}, seed_kinds=["identity", "rcc", "velocity", "friction",
                                                    "rcc-tuned"])
     p = record_path(task, ("tool", "world"), tmp_path)
+    # a force bound has its own file: a bounded run never replaces the unbounded record
+    assert record_path(task, ("tool", "world"), tmp_path, 10.0) == p.with_name(
+        p.stem + "-fmax10.json")
     p.parent.mkdir(parents=True)
     p.write_text(dumps(rec))
     args = [sys.executable, "-m", "admlib", "insertion-runs", "--shape", "rect", "--ar", "6",
