@@ -104,6 +104,7 @@ def cmd_optimize_insertion(a, task) -> int:
     rec = design_insertion(task, frames=frames_arg(a.frames), force_max=a.force_max,
                            train_starts=a.train_starts, rounds=a.rounds,
                            validate_n=a.validate, mujoco=a.mujoco, seed=a.seed,
+                           minimise=a.minimise,
                            log=lambda m: print(m, file=sys.stderr, flush=True))
     check_insertion_record(rec)
     text = dumps(rec)
@@ -312,6 +313,9 @@ def add_commands(sub):
                      help="fresh validation starts per frame (0: none)")
     ins.add_argument("--mujoco", type=int, default=0,
                      help="of those, how many to roll out in MuJoCo too (default 0)")
+    ins.add_argument("--minimise", choices=("time", "vm"), default="time",
+                     help="what picks among the closed candidates: the median time from the "
+                          "first contact over the training paths (time) or the worst Vm (vm)")
     o.add_argument("--no-two-point", action="store_true", help="omit two-point constraints")
     o.add_argument("--seed", type=int, default=1)
     o.add_argument("--generations", type=int, default=None, help=argparse.SUPPRESS)

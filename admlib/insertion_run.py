@@ -19,9 +19,11 @@ One call designs A for the insertion and says what was shown:
 Status, over every candidate (the loop's rounds and the seeds): ``closed`` (one is
 certified on the unassembled extremals and the grid, fails no training path, and no
 configuration its own paths visit violates a margin; the chosen A is the closed one of
-least worst Vm), ``open`` (none closed, one certified) or ``infeasible`` (none
+least median training time from the first contact, ``minimise="time"``, the default, or
+of least worst Vm, ``"vm"``: :data:`MINIMISED`), ``open`` (none closed, one certified) or ``infeasible`` (none
 certified); with none closed the chosen A is the candidate with the fewest training
-failures.  ``loop_status`` is the loop's own last round's (§17.8).  The validation is reported beside it, never folded into it:
+failures.  ``loop_status`` is the loop's own last round's (§17.8).  The validation is
+reported beside it, never folded into it:
 ``validation.passed`` is whether every frame's failure bound is below 0.1 %.
 
 Units: lengths in peg widths W, time in W of nominal travel, the contact force φ in the
@@ -43,9 +45,14 @@ __all__ = ["SCHEMA", "SEED_KINDS", "MINIMISED", "design_insertion", "seed_admitt
 
 SCHEMA = "admlib.insertion/1"
 SEED_KINDS = ("identity", "rcc", "velocity", "friction", "rcc-tuned")
-MINIMISED = ("the largest, over the approach frames, of the worst velocity metric Vm on the "
-             "thesis's velocity extremals at μ' = μ under the full Coulomb motion "
-             "(docs/theory.md §17.7), among the candidates closed over their own paths")
+MINIMISED = {
+    "vm": ("the largest, over the approach frames, of the worst velocity metric Vm on the "
+           "thesis's velocity extremals at μ' = μ under the full Coulomb motion "
+           "(docs/theory.md §17.7), among the candidates closed over their own paths"),
+    "time": ("the median time from the first contact over the assembled training paths (the "
+             "larger of the approach frames'; ties within 0.01 W broken by the worst Vm), "
+             "among the candidates closed over their own paths: the loop's rounds, whose "
+             "searches minimise the worst Vm, and the seeds (docs/theory.md §17.9)")}
 NORMALISATION = ("a11 = 1: A is scaled so; the motion of t = t0 + A·W·φ does not depend on "
                  "the scale, and φ scales as 1/a11")
 
@@ -119,9 +126,11 @@ def _mujoco_check(task, A, frames, n, seed):
 def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float | None = None,
                      train_starts: int = 200, rounds: int = 4, validate_n: int = 3000,
                      mujoco: int = 0, seed: int = 1, select_kw: dict | None = None,
-                     seed_kinds=SEED_KINDS, data_dir=DATA_DIR, log=lambda m: None) -> dict:
+                     seed_kinds=SEED_KINDS, minimise: str = "time", data_dir=DATA_DIR,
+                     log=lambda m: None) -> dict:
     """The insertion design of the module doc, as its record (a dict).  ``seed_kinds``:
-    the known admittances that seed the search and are judged beside its rounds."""
+    the known admittances that seed the search and are judged beside its rounds;
+    ``minimise``: what picks among the closed candidates (:data:`MINIMISED`)."""
     from . import __version__
     from .errors import AdmlibError
     from .selection.closure import close_over_paths, failure_upper_bound, validate
@@ -136,6 +145,8 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
                         ("--validate", validate_n, 0), ("--mujoco", mujoco, 0)):
         if int(v) != v or v < lo:
             raise AdmlibError(f"{name} must be an integer ≥ {lo}, got {v}")
+    if minimise not in MINIMISED:
+        raise AdmlibError(f"--minimise must be one of {', '.join(MINIMISED)}, got {minimise!r}")
     wall = time.perf_counter()
     bad = [k for k in seed_kinds if k not in SEED_KINDS]
     if bad:
@@ -144,10 +155,12 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
     log(f"seeds: {', '.join(names) or 'none'}")
     c = close_over_paths(task, frames=frames, phi_max=force_max, train_starts=train_starts,
                          seed=seed, rounds=rounds, extra_seeds=np.array(seeds) if seeds else None,
-                         select_kw=select_kw, log=log)
+                         select_kw=select_kw, minimise=minimise, log=log)
     label = {f"seed {i}": n for i, n in enumerate(names)}
     cands = [{**x, "source": label.get(x["source"], x["source"]),
-              "admittance": _scaled(x["admittance"])} for x in c.candidates]
+              "admittance": _scaled(x["admittance"]),
+              "tfc_median": x["tfc_median"] if np.isfinite(x["tfc_median"]) else None}
+             for x in c.candidates]
     chosen = next(x for x in cands if x["source"] == label.get(c.chosen, c.chosen))
     timings = {k: round(v, 3) for k, v in c.timings.items()}
     t = time.perf_counter()
@@ -174,12 +187,12 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
         "task": task.to_json(),
         "frames": list(frames),
         "force_max": force_max,
-        "minimised": MINIMISED,
+        "minimised": MINIMISED[minimise],
         "normalisation": NORMALISATION,
         "status": status,
         "loop_status": c.status,
         "result": {"admittance": chosen["admittance"], "chosen": chosen["source"],
-                   "vm_worst": chosen["vm_worst"], "certified": chosen["certified"],
+                   "vm_worst": chosen["vm_worst"], "tfc_median": chosen["tfc_median"], "certified": chosen["certified"],
                    "closed": chosen["closed"], "failures": chosen["failures"]},
         "candidates": cands,
         "rounds": [{**r, "admittance": _scaled(r["admittance"])} for r in c.rounds],
@@ -189,6 +202,7 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
         "mujoco": mj,
         "settings": {"train_starts": train_starts, "rounds": rounds, "seed": seed,
                      "validate": validate_n, "mujoco": mujoco, "seed_kinds": list(seed_kinds),
+                     "minimise": minimise,
                      "select": dict(select_kw or {})},
         "provenance": {"admlib": __version__, "simulator_version": SIM_VERSION,
                        "timings_s": timings},
@@ -208,8 +222,10 @@ def summary(rec: dict) -> str:
              f"{r['failures']}",
              "  A (a11 = 1) = " + np.array2string(A, precision=5, separator=", ").replace("\n", "")]
     for x in rec["candidates"]:
+        t = x.get("tfc_median")
         lines.append(f"  {x['source']:>10}: closed {str(x['closed']):5} certified "
-                     f"{str(x['certified']):5} worst Vm {x['vm_worst']:.4f} failures {x['failures']}")
+                     f"{str(x['certified']):5} worst Vm {x['vm_worst']:.4f} median training "
+                     f"time {'—' if t is None else f'{t:.2f}'} failures {x['failures']}")
     if rec["validation"]:
         v = rec["validation"]
         for f, b in v["by_frame"].items():
@@ -279,8 +295,9 @@ def cmd_insertion_runs(a) -> int:
         raise AdmlibError(f"--workers must be ≥ 1, got {a.workers}")
     frames = frames_arg(a.frames)
     kw = dict(force_max=a.force_max, train_starts=a.train_starts, rounds=a.rounds,
-              validate_n=a.validate, mujoco=a.mujoco, seed=a.seed)
+              validate_n=a.validate, mujoco=a.mujoco, seed=a.seed, minimise=a.minimise)
     keyed = {"train_starts": a.train_starts, "rounds": a.rounds, "seed": a.seed,
+             "minimise": a.minimise,
              "validate": a.validate, "mujoco": a.mujoco, "select": {},
              "seed_kinds": list(SEED_KINDS), "force_max": a.force_max, "frames": list(frames)}
     jobs, cached = [], 0
@@ -324,6 +341,9 @@ def add_commands(sub):
     r.add_argument("--validate", type=int, default=3000)
     r.add_argument("--mujoco", type=int, default=200)
     r.add_argument("--seed", type=int, default=1)
+    r.add_argument("--minimise", choices=tuple(MINIMISED), default="time",
+                   help="what picks among the closed candidates: the median time from the "
+                        "first contact (time) or the worst Vm (vm)")
     r.add_argument("--workers", type=int, default=2, help="local worker processes")
     r.add_argument("--recompute", action="store_true", help="recompute current records too")
     r.add_argument("--data-dir", default=str(DATA_DIR))

@@ -92,7 +92,7 @@ def main():
     ap.add_argument("--part", choices=("paired", "price", "all"), default="all")
     a = ap.parse_args()
     from admlib.paths import DATA_DIR
-    files = sorted(glob.glob(str(DATA_DIR / "runs" / "*" / "insertion" / "*.json")))
+    files = sorted(glob.glob(str(DATA_DIR / "runs" / "*" / "insertion" / "*-both.json")))
     if a.part in ("price", "all"):
         price(files)
     if a.part == "price":

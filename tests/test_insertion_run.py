@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from admlib.geometry import make_task
-from admlib.insertion_run import SCHEMA, check_insertion_record, design_insertion, summary
+from admlib.insertion_run import (MINIMISED, SCHEMA, check_insertion_record, design_insertion,
+                                  summary)
+from admlib.selection.closure import TIME_TIE
 from admlib.records import RecordError, dumps
 
 SMALL = {"size": 8, "maxiter": 5, "rounds": 0}
@@ -34,7 +36,15 @@ def test_the_record_validates_and_round_trips(small_record):
     assert doc["status"] == ("closed" if any(c["closed"] for c in doc["candidates"]) else
                              "open" if any(c["certified"] for c in doc["candidates"]) else
                              "infeasible")
-    assert "worst velocity metric" in doc["minimised"] and doc["normalisation"].startswith("a11 = 1")
+    assert doc["minimised"] == MINIMISED["time"] and doc["settings"]["minimise"] == "time"
+    assert doc["normalisation"].startswith("a11 = 1")
+    # the time criterion: the chosen A is the closed candidate of least median training
+    # time (ties within TIME_TIE broken by the worst Vm)
+    closed = [c for c in doc["candidates"] if c["closed"]]
+    if closed:
+        best = min(closed, key=lambda c: (round(c["tfc_median"] / TIME_TIE), c["vm_worst"]))
+        assert doc["result"]["chosen"] == best["source"]
+        assert doc["result"]["tfc_median"] == best["tfc_median"]
     A = np.array(doc["result"]["admittance"])
     assert A[0, 0] == 1.0 and np.all(np.linalg.eigvalsh(A) > 0)
     assert [c["source"] for c in doc["candidates"]] == ["round 0", "rcc"]

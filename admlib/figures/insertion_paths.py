@@ -26,7 +26,7 @@ __all__ = ["COLOR", "SHAPE_NAME", "notice", "drawable", "save_gif", "plot_paths"
            "plot_excursion_path"]
 
 COLOR = {"velocity": "tab:blue", "friction": "tab:orange", "rcc": "tab:green",
-         "identity": "tab:gray", "rcc-tuned": "tab:purple"}
+         "identity": "tab:gray", "rcc-tuned": "tab:purple", "insertion": "tab:red"}
 FIXED_STYLE = dict(facecolor="0.85", edgecolor="0.2", lw=0.8)
 SHAPE_NAME = {"rect": "rectangular", "tri": "triangular", "stake": "stake"}
 

@@ -18,8 +18,13 @@ loop:
    ``rounds`` rounds.  The configurations added from earlier rounds' paths steer the
    search, but an A is judged on its own paths, not on poses only an earlier A reached;
 5. judge the known admittances (``extra_seeds``) on their own paths the same way, and
-   take the closed candidate of least worst Vm (with none closed: the candidate with the
-   fewest training failures, then the least worst Vm).
+   take the closed candidate that ``minimise`` names: ``time`` (the default), the least
+   median time from the first contact over its assembled training paths (the larger of
+   the frames'; a difference below :data:`TIME_TIE` is a tie, broken by the worst Vm),
+   or ``vm``, the least worst Vm.  With none closed: the candidate with the fewest
+   training failures, then the least worst Vm.  The rounds' searches minimise the worst
+   Vm; the time criterion picks among the candidates, it is not searched over A
+   (docs/theory.md §17.9 measures why Vm alone does not track the time).
 
 Then :func:`validate` simulates fresh starts (another seed stream) and reports the
 success count with the exact (Clopper–Pearson) 95 % upper bound on the failure rate:
@@ -33,6 +38,7 @@ Training, validation and the rollout sets of chapter 8 draw from separate seed s
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -47,10 +53,12 @@ from ..uniqueness import FRAMES, wedged
 from .insertion import (InsertionProblem, InsertionSelection, U_MIN, evaluate_insertion,
                         select_insertion, unassembled, worst_rows)
 
-__all__ = ["Closure", "Validation", "close_over_paths", "visited_configs", "validate",
+__all__ = ["MINIMISE", "TIME_TIE", "pick", "Closure", "Validation", "close_over_paths", "visited_configs", "validate",
            "validation_starts",
            "failure_upper_bound", "TRAIN_STREAM", "VALIDATION_STREAM"]
 
+MINIMISE = ("time", "vm")   # what picks among the closed candidates (close_over_paths)
+TIME_TIE = 0.01             # W of travel: median training times this close are a tie
 TRAIN_STREAM, VALIDATION_STREAM = 17_001, 17_002     # seed streams apart from chapter 8's
 
 
@@ -99,8 +107,9 @@ class Closure:
     rounds ran out or failures remain that no visited configuration explains;
     ``infeasible``: the last A is not certified on the extremals), the round log and the
     configurations added (state, q, use).  ``candidates``: every round's A and every
-    known admittance judged on its own training paths; ``admittance``: the closed one of
-    least worst Vm (``chosen`` names it), else the one with the fewest training failures.  The search of a round may be infeasible on
+    known admittance judged on its own training paths; ``admittance``: the closed one
+    ``minimise`` picks (``chosen`` names it), else the one with the fewest training
+    failures.  The search of a round may be infeasible on
     the configurations added from earlier rounds' paths while its own A is closed: the
     closure is judged on the A's own paths."""
 
@@ -129,6 +138,10 @@ def _own_paths(task, ext: InsertionProblem, grid: ConfigSet, params, res) -> dic
     ``closed`` when certified, no path failed and none violates; ``vm_worst``."""
     p = np.asarray(params, float)[None]
     fails = {f: int(np.sum(np.asarray(r.outcome) != 0)) for f, r in res.items()}
+    tfc = [r.time_from_contact[np.isfinite(r.time_from_contact)] for r in res.values()]
+    # the median time from the first contact over the assembled training paths, the larger
+    # over the frames (inf where a frame assembled none)
+    t_med = max((float(np.median(t)) if len(t) else math.inf) for t in tfc)
     parts = [v for v in (visited_configs(task, r) for r in res.values()) if v is not None]
     vis = ConfigSet.concat(parts) if parts else None
     bad, wedge = np.zeros(0, int), np.zeros(0, bool)
@@ -139,7 +152,8 @@ def _own_paths(task, ext: InsertionProblem, grid: ConfigSet, params, res) -> dic
         wedge = wedged(vis.wn[bad], vis.wt[bad], vis.nc[bad], task.mu)
     ev = evaluate_insertion(p, ext)
     certified = bool(ev.feasible[0] and evaluate_insertion(p, ext, grid).feasible[0])
-    return {"failures": fails, "vis": vis, "visited": int(len(vis) if vis is not None else 0),
+    return {"failures": fails, "tfc_median": t_med,
+            "vis": vis, "visited": int(len(vis) if vis is not None else 0),
             "bad": bad, "wedge": wedge, "certified": certified, "vm_worst": float(ev.worst[0]),
             "closed": certified and not len(bad) and not any(fails.values())}
 
@@ -151,16 +165,36 @@ def _judge_seeds(task, ext, grid, known, train, frames, max_steps) -> list:
         res = _simulate(task, A, train, frames, True, max_steps)
         rep = _own_paths(task, ext, grid, params_from_admittance(A), res)
         out.append({"source": f"seed {i}", "admittance": np.asarray(A).tolist(),
-                    **{k: rep[k] for k in ("closed", "certified", "failures", "vm_worst")},
+                    **{k: rep[k] for k in ("closed", "certified", "failures", "vm_worst",
+                                           "tfc_median")},
                     "violating": int(len(rep["bad"]))})
     return out
+
+
+def pick(cands: list, minimise: str = "time") -> dict:
+    """The candidate the design keeps: of the closed ones, the least median training time
+    (``time``; times within :data:`TIME_TIE` are a tie, broken by the worst Vm) or the
+    least worst Vm (``vm``); with none closed, the one that failed the fewest training
+    paths, then the least worst Vm (so a worse last round is not taken).
+
+    >>> c = [dict(source="a", closed=True, tfc_median=5.0, vm_worst=0.5, failures={"tool": 0}),
+    ...      dict(source="b", closed=True, tfc_median=4.0, vm_worst=0.9, failures={"tool": 0})]
+    >>> pick(c)["source"], pick(c, "vm")["source"]
+    ('b', 'a')
+    """
+    closed = [c for c in cands if c["closed"]]
+    if not closed:
+        return min(cands, key=lambda c: (sum(c["failures"].values()), c["vm_worst"]))
+    if minimise == "time":
+        return min(closed, key=lambda c: (round(c["tfc_median"] / TIME_TIE), c["vm_worst"]))
+    return min(closed, key=lambda c: c["vm_worst"])
 
 
 def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
                      u_min: float = U_MIN, train_starts: int = 200, seed: int = 1,
                      rounds: int = 4, add: int = 64, max_steps: int = 20000,
                      keep: str = "all", extra_seeds=None, select_kw: dict | None = None,
-                     log=lambda m: None) -> Closure:
+                     minimise: str = "time", log=lambda m: None) -> Closure:
     """The loop of the module doc.  ``keep``: ``all`` accumulates the added configurations
     over the rounds; ``current`` keeps only those the last A's paths visited (an active
     set: a pose an earlier A reached and the last one does not is dropped).
@@ -169,6 +203,8 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
     ``rounds``, ``grid``)."""
     if keep not in ("all", "current"):
         raise ValueError(f"keep must be 'all' or 'current', got {keep!r}")
+    if minimise not in MINIMISE:
+        raise ValueError(f"minimise must be one of {', '.join(MINIMISE)}, got {minimise!r}")
     kw = dict(select_kw or {})
     timings = {"select": 0.0, "simulate": 0.0, "visited": 0.0}
     t = time.perf_counter()
@@ -194,7 +230,7 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         out.append({"round": rnd, "status": sel.status, "vm_worst": sel.vm_worst,
                     "constraint": int(len(ext.constraint) + (len(added) if added is not None else 0)),
                     "certified": rep["certified"], "closed": rep["closed"],
-                    "failures": rep["failures"],
+                    "failures": rep["failures"], "tfc_median": rep["tfc_median"],
                     "visited": rep["visited"], "violating": int(len(rep["bad"])),
                     "wedged": int(rep["wedge"].sum()), "admittance": sel.admittance.tolist()})
         log(f"round {rnd}: search {sel.status}, certified {rep['certified']}, worst Vm "
@@ -212,15 +248,12 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         seeds = np.concatenate([sel.admittance[None], known])
     t = time.perf_counter()
     cands = [{"source": f"round {r['round']}", **{k: r[k] for k in (
-        "admittance", "certified", "closed", "failures", "violating", "vm_worst")}}
+        "admittance", "certified", "closed", "failures", "violating", "vm_worst", "tfc_median")}}
         for r in out]
     cands += _judge_seeds(task, ext, kw["grid"], known, train, frames, max_steps)
     timings["seeds"] = time.perf_counter() - t
+    best = pick(cands, minimise)
     closed = [c for c in cands if c["closed"]]
-    # the closed candidate of least worst Vm; with none closed, the one that failed the
-    # fewest training paths (then the least worst Vm), so a worse last round is not taken
-    best = (min(closed, key=lambda c: c["vm_worst"]) if closed else
-            min(cands, key=lambda c: (sum(c["failures"].values()), c["vm_worst"])))
     if closed:
         status = "closed"
     log(f"chosen: {best['source']} (worst Vm {best['vm_worst']:.4f}; closed: "
