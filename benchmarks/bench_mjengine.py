@@ -11,7 +11,8 @@ Run: ``.venv/bin/python benchmarks/bench_mjengine.py [--starts 50]
   (independent of MuJoCo), for the default settings, the step and the peg's mass halved,
   harder and softer contacts.
 - **refine**: the committed set's starts that end differently because of MuJoCo's soft
-  contacts (``soft_move``, ``soft_rest``), again at h/2, at h/4 and with d 0.99.
+  contacts (``soft_marginal``, ``soft_move``, ``soft_rest``), again at h/2, at h/4 and
+  with d 0.99.
 - **compare**: start by start against :func:`admlib.simulate.simulate` (tool frame) on
   the same starts; lists every start whose outcome differs.
 
@@ -123,7 +124,8 @@ REFINE = (("h/2", dict(dt=0.005, mass=5e-10)), ("h/4", dict(dt=0.0025, mass=2.5e
 
 def refine_part(a):
     """The committed rollout set's differing starts of the soft-contact classes
-    (:func:`admlib.figures.insertion_stats.why_differ`: ``soft_move``, ``soft_rest``),
+    (:func:`admlib.figures.insertion_stats.why_differ`: ``soft_marginal``, ``soft_move``,
+    ``soft_rest``),
     rolled out again in MuJoCo at h/2 and h/4 (the peg's mass scaled with h) and with
     harder contact rows (impedance d 0.99): how many then end as the quasi-static
     simulator does.  A difference that is MuJoCo's compliance shrinks with the step (the
@@ -141,7 +143,7 @@ def refine_part(a):
         A = np.array(mc.doc(*key[:4], frame)["admittance"]["matrix"])
         tmax = mc.doc(*key[:4], frame, "mujoco")["settings"]["max_time"]
         n = len(m["outcome"])
-        for cls in ("soft_move", "soft_rest"):
+        for cls in ("soft_marginal", "soft_move", "soft_rest"):
             J = [j for j in np.nonzero(m["outcome"][:n] != c["outcome"][:n])[0]
                  if why_differ(task, A, mu, frame, c, m, j, tmax) == cls]
             if not J:

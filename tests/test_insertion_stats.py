@@ -303,6 +303,15 @@ def test_why_differ_names_each_class_from_the_two_files():
     assert why({**rest, "ambiguous": [2]}, {"outcome": [0]}) == "pessimistic"
     assert why(rest, {"outcome": [0], "penetration": [0.2]}) == "soft_move"
     assert why({"outcome": [oob], "time": [210.0]}, {"outcome": [step], "time": [200.0]}) == "time_limit"
+    # a marginal rest (a simulator rest pose of the committed set: velocity A, rect AR 2
+    # μ 0.3, world frame, start 162): rigid contacts hold it at μ but not at 0.9·μ
+    vel = admittance(task, "velocity")
+    q = [0.275219, 1.37905, -0.166854]
+    assert S.rigid_rest_margin(task, vel, q, 0.3, "world", S.QS_TOUCH) <= 0
+    assert S.rigid_rest_margin(task, vel, q, 0.27, "world", S.QS_TOUCH) > 0
+    marg = dict(rest, x_final=[q[0]], y_final=[q[1]], theta_final=[q[2]])
+    assert S.why_differ(task, vel, 0.3, "world", _cols(**marg), _cols(outcome=[0]), 0) \
+        == "soft_marginal"
     # MuJoCo at rest on two contacts at rect AR 2's chamfers, where rigid contacts cannot
     # hold the peg under this A (a stopping pose of the committed set), and at a pose
     # where they can (the simulator's own rest there)

@@ -68,6 +68,19 @@ def test_no_figure_outside_the_manifest(executed):
     assert not extra
 
 
+def test_the_design_chapter_reads_its_smoke_designs(executed):
+    """Chapter 9 in smoke mode: the one smoke design and its force-bounded twin, computed
+    into the session's cache, and the insertion kind's rollouts beside the others."""
+    md = _markdown(executed["executed"] / "09-insertion-design.ipynb")
+    assert re.search(r"^1 insertion records \(tool, world frames", md, re.M)
+    assert "under 1 bounds (1)" in md
+    ins = executed["cache"] / "runs" / "rect" / "insertion"
+    assert sorted(p.name for p in ins.glob("*.json")) == [
+        "rect-ar06.00-mu0.30-both-fmax1.json", "rect-ar06.00-mu0.30-both.json"]
+    assert (executed["cache"] / "rollouts" / "rect" /
+            "rect-ar06.00-mu0.30-insertion-world-mujoco.json").exists()
+
+
 @pytest.mark.parametrize("nb", sorted(CHAPTERS))
 def test_a_shape_chapter_reads_the_smoke_set_of_its_shape(executed, nb):
     """smoke and data_dir reached the chapter: it loaded exactly its shape's smoke runs,

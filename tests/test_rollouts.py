@@ -362,3 +362,32 @@ def test_a_mujoco_file_of_other_contact_settings_is_recomputed(tmp_path, monkeyp
     c = _run(spec, tmp_path, logs)
     assert c["done"] == 1 and any("stale" in m and "other settings" in m for m in logs), logs
     assert M.read_doc(M.rollout_path(spec[0], tmp_path))["settings"]["impratio"] == 10.0
+
+
+def test_the_insertion_kind_reads_its_record_and_goes_stale_with_it(tmp_path):
+    """``insertion`` rolls out the A of the task's insertion record (no force bound), names
+    the record as its source, and is stale once the record's A changes; without a record
+    it is an error naming the path."""
+    from pathlib import Path
+    from admlib.records import dumps
+    repo = Path(__file__).resolve().parent.parent
+    name = "rect-ar06.00-mu0.30-both.json"
+    rec = json.loads((repo / "data" / "runs" / "rect" / "insertion" / name).read_text())
+    spec = M.mc_specs(("rect",), (6.0,), (0.3,), ("insertion",), starts=3)[0]
+    with pytest.raises(MissingRecord, match="no insertion record for rect AR 6 μ 0.3"):
+        M.resolve_admittance(spec, tmp_path)
+    p = tmp_path / "runs" / "rect" / "insertion" / name
+    p.parent.mkdir(parents=True)
+    p.write_text(dumps(rec))
+    A, src = M.resolve_admittance(spec, tmp_path)
+    assert src == f"runs/rect/insertion/{name}" and A == rec["result"]["admittance"]
+    _run([spec], tmp_path)
+    doc = M.read_doc(M.rollout_path(spec, tmp_path))
+    assert doc["admittance"]["matrix"] == A and doc["admittance"]["kind"] == "insertion"
+    rec["result"]["admittance"] = np.eye(3).tolist()
+    p.write_text(dumps(rec))
+    A2, _ = M.resolve_admittance(spec, tmp_path)
+    logs = []
+    _run([spec], tmp_path, logs)
+    assert any("stale rollout file (the admittance changed)" in m for m in logs), logs
+    assert M.read_doc(M.rollout_path(spec, tmp_path))["admittance"]["matrix"] == A2

@@ -24,6 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from matplotlib.ticker import NullFormatter, ScalarFormatter
 
 from ..paths import DATA_DIR, SMOKE_CACHE
 from ..simulate.montecarlo import FRAMES, MC_KINDS, load_rollouts, mc_specs, run_rollouts
@@ -32,10 +33,10 @@ from .insertion_data import (MJ_STARTS, NAMES, SMOKE_MJ_STARTS, SMOKE_STARTS, Mo
 from .insertion_paths import COLOR
 from .insertion_stats import cell_stats
 
-__all__ = ["FRONT_TASK", "SMOKE_TASK", "SMOKE_DESIGN", "SMOKE_FORCE", "TIME_TOL", "RATE_MIN",
+__all__ = ["setting_markdown", "FRONT_TASK", "SMOKE_TASK", "SMOKE_DESIGN", "SMOKE_FORCE", "TIME_TOL", "RATE_MIN",
            "Design", "load", "records_markdown", "time_table", "time_markdown",
            "thesis_price", "price_markdown", "front_rows", "front_markdown", "plot_front",
-           "plot_margins", "verdict_markdown"]
+           "plot_medians", "verdict_markdown"]
 
 FRONT_TASK = ("rect", 12.0, 0.3)     # the task of the force front (the largest peak φ unbounded)
 SMOKE_TASK = ("rect", 6.0, 0.3)
@@ -143,6 +144,24 @@ def load(data_dir=None, *, smoke=False, recompute=False, allow_missing=False, lo
 # ----------------------------------------------------------------------------
 # The records
 # ----------------------------------------------------------------------------
+def setting_markdown(d: Design) -> str:
+    """What the chapter read: the records, their settings and time, and the rollouts."""
+    from .insertion_report import setting_markdown as rollouts_setting
+    recs = [d.records[t] for t in d.tasks()]
+    if not recs:
+        return "No insertion record found.\n"
+    st = recs[0]["settings"]
+    wall = sum(r["provenance"]["timings_s"]["total"] for r in recs)
+    bounded = [fm for fm, _ in d.front if fm is not None]
+    return (f"{len(recs)} insertion records ({', '.join(recs[0]['frames'])} frames, no force "
+            f"bound; minimised: {recs[0]['minimised']}): {st['train_starts']} training starts "
+            f"per frame, up to {st['rounds']} closure rounds, {st['validate']:,} validation "
+            f"starts per frame and {st['mujoco']} of them in MuJoCo; {wall / 60:.1f} CPU "
+            f"minutes in all. The force front: {_task_name(d.front_task)} under "
+            f"{len(bounded)} bounds ({', '.join(f'{b:g}' for b in bounded) or 'none'}).\n\n"
+            + rollouts_setting(d.mc))
+
+
 def _val(rec, f) -> str:
     v = rec["validation"]
     if not v or f not in v["by_frame"]:
@@ -183,7 +202,11 @@ def records_markdown(d: Design) -> str:
                      f"{_mj(r, 'tool')} | {_mj(r, 'world')} | {_peak(r):.3g} |")
         if r["status"] != "closed":
             fails = ", ".join(f"{f} {k}" for f, k in res["failures"].items())
-            bind = "; ".join(f"{b['state']} {b['kind']} ({b['frame']})" for b in r["binding"][:4])
+            kinds = {}
+            for b in r["binding"]:
+                k = f"{b['state']} {b['kind']} ({b['frame']})"
+                kinds[k] = kinds.get(k, 0) + 1
+            bind = "; ".join(f"{k} ×{n}" for k, n in list(kinds.items())[:6])
             notes.append(f"- **{_task_name(t)}: {r['status']}.** No candidate closed over its "
                          f"own paths; the kept A ({res['chosen']}) failed training paths "
                          f"({fails}) and assembled {_val(r, 'tool')} (tool) and "
@@ -209,12 +232,17 @@ def _candidate(rec, kind):
     return None
 
 
+def _num(x) -> str:
+    return "—" if x is None or not math.isfinite(x) else f"{x:.2f}"
+
+
 def time_table(d: Design, engine: str = "quasistatic") -> list[dict]:
     """Per task and frame, on the rollout set's shared starts: the insertion A's success
     and median time from the first contact, the fastest alternative of success ≥
-    :data:`RATE_MIN`, the difference, and why it is slower when it is: the faster A is not
-    closed over its own paths in the record (its training failures), or it is closed
-    with a larger worst Vm (the objective chose the least worst Vm, not the least time)."""
+    :data:`RATE_MIN`, the difference, and why it is slower when it is: the faster A was
+    not a candidate, or is not closed over its own paths in the record (its training
+    failures), or it is closed and the training paths ranked it slower (a record that
+    minimised the worst Vm: its larger worst Vm)."""
     mc = d.mc
     out = []
     for t in d.tasks():
@@ -242,9 +270,12 @@ def time_table(d: Design, engine: str = "quasistatic") -> list[dict]:
                            (f" (training failures {fl})" if any(c["failures"].values()) else
                             " (a visited configuration breaks a margin)"))
                 else:
-                    why = (f"the faster A closes too, with worst Vm {c['vm_worst']:.3f} against "
-                           f"{rec['result']['vm_worst']:.3f}: the design minimises worst Vm, "
-                           "not time")
+                    mine = rec["result"].get("tfc_median")
+                    why = ("the faster A closes too; on the training paths its median time was "
+                           f"{_num(c.get('tfc_median'))} against the kept A's {_num(mine)}"
+                           if rec["settings"].get("minimise", "vm") == "time" else
+                           f"the faster A closes too, with worst Vm {c['vm_worst']:.3f} against "
+                           f"{rec['result']['vm_worst']:.3f}: this record minimised worst Vm")
             out.append({"task": t, "frame": f, "engine": engine, "insertion": ins,
                         "fastest": fast[1] if fast else None,
                         "fastest_tfc": fast[0] if fast else math.nan, "delta": delta,
@@ -264,11 +295,13 @@ def time_markdown(d: Design, engine: str = "quasistatic") -> str:
     slow = [r for r in T if r["slower"]]
     worst = max(slow, key=lambda r: r["delta"]) if slow else None
     closed_faster = sum("closes too" in r["why"] for r in slow)
+    not_closed = sum("not closed" in r["why"] for r in slow)
     return ("\n".join(lines) + f"\n\nThe insertion A is slower than the fastest alternative of "
             f"≥ 99 % success on {len(slow)} of {len(T)} task × frame cells"
             + (f", by up to {worst['delta']:.2f} W of travel ({_task_name(worst['task'])}, "
-               f"{worst['frame']} frame); in {closed_faster} of them the faster A was closed "
-               "too, so minimising the worst Vm does not track the median time there."
+               f"{worst['frame']} frame). In {not_closed} of them the faster A does not close "
+               f"over its own training paths; in {closed_faster} it closes and the training "
+               "paths ranked it slower."
                if worst else ".") + "\n")
 
 
@@ -370,7 +403,7 @@ def plot_front(d: Design):
     return fig
 
 
-def plot_margins(d: Design):
+def plot_medians(d: Design):
     """Per task (x) and approach frame (panel): the median time from the first contact
     of each kind on the shared starts (quasi-static), the kinds of success below
     :data:`RATE_MIN` drawn hollow."""
@@ -392,6 +425,9 @@ def plot_margins(d: Design):
                 ax.plot(xs[ok], ys[ok], "o", color=COLOR[k], ms=4, label=NAMES[k])
                 ax.plot(xs[~ok], ys[~ok], "o", color=COLOR[k], ms=4, mfc="white")
         ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.set_yticks([2, 3, 5, 10, 20])
         ax.set_ylabel(f"{f} frame: median time\nfrom first contact", fontsize=8)
     axes[-1, 0].set_xticks(range(len(tasks)), [_task_name(t) for t in tasks], rotation=60,
                            fontsize=7, ha="right")

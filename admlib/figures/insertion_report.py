@@ -205,7 +205,7 @@ def agreement_markdown(mc: MonteCarlo) -> str:
     pen = np.concatenate([np.asarray(g["soft_move_penetration"], float) for g in G] + [np.zeros(0)])
     cls = "\n".join(f"- **{k}** ({why_tot[k]:,} starts, {_pct(why_tot[k] / n_diff)}): {WHY[k]}."
                     for k in WHY if why_tot[k])
-    pen_txt = (f" On the `soft_move` starts MuJoCo's largest depth has median {_f(np.median(pen), 3)} W "
+    pen_txt = (f" On the `soft_move` and `soft_marginal` starts MuJoCo's largest depth has median {_f(np.median(pen), 3)} W "
                f"(range {_f(pen.min(), 3)}–{_f(pen.max(), 3)} W)." if len(pen) else "")
     return (head + "\n" + "\n".join(lines) + "\n\nThe outcomes over every cell, most frequent "
             "first: " + _cause_text(dict(sorted(tot.items(), key=lambda kv: -kv[1])), 5) + ".\n\n"

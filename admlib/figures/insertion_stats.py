@@ -174,8 +174,12 @@ def _qs_words(c, j) -> str:
 # why the engines end a shared start differently (:func:`why_differ`): key → words
 WHY = {"pessimistic": "an ambiguous event: the rigid Coulomb problem admitted rest and a "
                       "motion; the simulator took rest (the pessimistic branch), MuJoCo moved on",
-       "soft_move": "rest was the rigid problem's only answer (no ambiguous event); MuJoCo, "
-                    "whose contacts penetrate and whose friction is regularised, moved on",
+       "soft_marginal": "rest was the rigid problem's only answer, but only just: at the "
+                        "simulator's rest pose the contacts need more than 90 % of μ to hold "
+                        "the peg (they cannot at 0.9·μ); MuJoCo's regularised sticking gave way",
+       "soft_move": "rest was the rigid problem's only answer (no ambiguous event), with more "
+                    "than 10 % of μ to spare; MuJoCo, whose contacts penetrate and whose "
+                    "friction is regularised, moved on",
        "soft_rest": "MuJoCo came to rest on two contacts where rigid contacts cannot hold the "
                     "peg (the wrist's push outside their friction cones at its pose)",
        "chamfer45": "both fail flush on the 45° chamfer: one at rest at |θ| = 45°, the other "
@@ -185,6 +189,8 @@ WHY = {"pessimistic": "an ambiguous event: the rigid Coulomb problem admitted re
        "other": "none of the above"}
 CHAMFER = 0.01        # rad: |θ| this close to 45° is flush on the chamfer
 REST_TOUCH = 0.02     # W: a pair this close (beyond MuJoCo's depth) touches at MuJoCo's pose
+QS_TOUCH = 3e-4       # W: a pair this close touches at the simulator's pose (files keep ~6 digits)
+MARGINAL = 0.9        # a rest that rigid contacts cannot hold at this share of μ is marginal
 
 
 def rigid_rest_margin(task, A, q, mu, frame, touch):
@@ -225,7 +231,13 @@ def why_differ(task, A, mu, frame, c, m, j, mj_max_time=math.inf) -> str:
         return "time_limit"
     qs_rest = oq == jam and c["branch_text"][j] == "rest"
     if qs_rest and om != jam:
-        return "pessimistic" if c["ambiguous"][j] > 0 else "soft_move"
+        if c["ambiguous"][j] > 0:
+            return "pessimistic"
+        q = [c["x_final"][j], c["y_final"][j], c["theta_final"][j]]
+        if (rigid_rest_margin(task, A, q, mu, frame, QS_TOUCH) <= 0
+                < rigid_rest_margin(task, A, q, MARGINAL * mu, frame, QS_TOUCH)):
+            return "soft_marginal"
+        return "soft_move"
     if om == jam and m["reason_text"][j] == "two contacts at rest":
         pen = m["penetration"][j] if "penetration" in m else 0.0
         qm = [m["x_final"][j], m["y_final"][j], m["theta_final"][j]]
@@ -241,8 +253,8 @@ def agreement(mc, shape, ar, mu, kind, frame) -> dict | None:
     (another :func:`outcome_class`: a jam's cause counts), as counts, and
     ``causes``: {(quasi-static words, MuJoCo words): count} over the starts whose
     outcome differs, ``why``: {:data:`WHY` key: count} over them (:func:`why_differ`),
-    and ``soft_move_penetration``: MuJoCo's largest depth (W) on each ``soft_move``
-    start.  None if either file is missing."""
+    and ``soft_move_penetration``: MuJoCo's largest depth (W) on each ``soft_move`` and
+    ``soft_marginal`` start.  None if either file is missing."""
     if not (mc.has(shape, ar, mu, kind, frame) and mc.has(shape, ar, mu, kind, frame, "mujoco")):
         return None
     mc.reproducible(shape, ar, mu)               # the shared starts: checked by digest
@@ -261,7 +273,7 @@ def agreement(mc, shape, ar, mu, kind, frame) -> dict | None:
         causes[key] = causes.get(key, 0) + 1
         w = why_differ(task, A, mu, frame, c, m, j, tmax)
         why[w] += 1
-        if w == "soft_move" and "penetration" in m:
+        if w in ("soft_move", "soft_marginal") and "penetration" in m:
             pen.append(m["penetration"][j])
     cq, cm = classes(c)[:n], classes(m)[:n]
     return {"task": (shape, ar, mu), "kind": kind, "frame": frame, "n": n,

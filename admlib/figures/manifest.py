@@ -106,6 +106,7 @@ def manifest_rows() -> list[Row]:
         rows.append(Row(f"D.{k + 2}", f"fig-D-{k + 2}-friction-{s}", "07-appendices",
                         f"data/runs/{s}/friction", "friction optimisation: admittance and μ_max"))
     rows += _insertion_rows()
+    rows += _design_rows()
     return rows
 
 
@@ -134,6 +135,23 @@ def _insertion_rows() -> list[Row]:
            ("outcomes", "outcomes and jam causes per admittance, frame and engine")]
     return [Row(f"8.{k + 1}", f"fig-8-{k + 1}-{slug}", nb,
                 f"{ro}, data/runs" if slug == "failures" else ro, cap)
+            for k, (slug, cap) in enumerate(out)]
+
+
+def _design_rows() -> list[Row]:
+    """Chapter 9 (notebooks/09-insertion-design): the insertion-designed A beside the others."""
+    nb, data = "09-insertion-design", "data/runs/*/insertion, data/rollouts"
+    out = [("success-mu03", "assembled share vs AR, the insertion-designed A beside the five "
+                            "others, each frame and engine, μ 0.3"),
+           ("success-mu07", "assembled share vs AR, the insertion-designed A beside the five "
+                            "others, each frame and engine, μ 0.7"),
+           ("times-tool", "time from the first contact, every admittance, tool frame"),
+           ("times-world", "time from the first contact, every admittance, world frame"),
+           ("force", "peak contact force per admittance and nominal frame"),
+           ("medians", "median time from the first contact per task, every admittance "
+                       "(hollow: success below 99 %)"),
+           ("front", "the design under a force bound: peak force, median time and worst Vm")]
+    return [Row(f"9.{k + 1}", f"fig-9-{k + 1}-{slug}", nb, data, cap)
             for k, (slug, cap) in enumerate(out)]
 
 
