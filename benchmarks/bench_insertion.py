@@ -4,6 +4,13 @@ velocity optimum of the run record, the least margins on the certification grid,
 the time of each phase (states, seeds, search, grid check).
 
     PYTHONPATH=$PWD python benchmarks/bench_insertion.py [--phi-max 5] [--ar 6 2]
+    PYTHONPATH=$PWD python benchmarks/bench_insertion.py --design [--ar 6] [--mu 0.3 0.7]
+
+``--design``: the whole design of ``insertion-runs`` (admlib.insertion_run.design_insertion,
+its settings: 100 training starts, 3 rounds, 3,000 validation and 200 MuJoCo starts per
+frame) on one core, the time of each phase: the selection proper (states, the searches,
+the training rollouts, the visited configurations, the seeds judged on their own paths)
+and then the validation and the MuJoCo check.
 
 Prints figures only; nothing is asserted.  One core: run it under ``nice``.
 """
@@ -43,11 +50,15 @@ def _known(task, recs, frames, phi_max):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ar", type=float, nargs="+", default=[6.0, 2.0])
-    ap.add_argument("--mu", type=float, default=0.3)
+    ap.add_argument("--mu", type=float, nargs="+", default=[0.3])
+    ap.add_argument("--design", action="store_true", help="time the whole insertion design")
     ap.add_argument("--phi-max", type=float, default=None)
     ap.add_argument("--frames", nargs="+", default=["tool", "world", "tool+world"])
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args(argv)
+    if a.design:
+        return design(a)
+    a.mu = a.mu[0]
     for ar in a.ar:
         vel, fri = _record("velocity", ar, a.mu), _record("friction", ar, a.mu)
         task = Task.from_json(vel["task"])
@@ -75,6 +86,25 @@ def main(argv=None):
             print(f"      A = {np.round(sel.admittance, 4).tolist()}")
             for b in sel.binding[:4]:
                 print(f"      binding: {b}")
+
+
+def design(a):
+    from admlib.geometry import make_task
+    from admlib.insertion_run import design_insertion
+    sel_phases = ("states", "select", "simulate", "visited", "seeds")
+    for ar in a.ar:
+        for mu in a.mu:
+            task = make_task("rect", ar, mu)
+            t = time.perf_counter()
+            rec = design_insertion(task, force_max=a.phi_max, train_starts=100, rounds=3,
+                                   validate_n=3000, mujoco=200, seed=a.seed)
+            wall = time.perf_counter() - t
+            tm = rec["provenance"]["timings_s"]
+            sel = sum(tm[k] for k in sel_phases)
+            print(f"rect AR {ar:g} μ {mu:g}: {rec['status']}, chosen {rec['result']['chosen']}; "
+                  f"selection {sel:.1f} s (" + ", ".join(f"{k} {tm[k]:.1f}" for k in sel_phases)
+                  + f"), validation {tm['validate']:.1f} s, MuJoCo {tm['mujoco']:.1f} s; "
+                  f"whole design {wall:.1f} s", flush=True)
 
 
 if __name__ == "__main__":

@@ -354,7 +354,7 @@ def front_rows(d: Design) -> list[dict]:
     for fm, rec in d.front:
         v = rec["validation"] or {"by_frame": {}, "n": 0}
         tf = [b.get("time_from_contact_median") for b in v["by_frame"].values()]
-        out.append({"force_max": fm, "status": rec["status"],
+        out.append({"force_max": fm, "status": rec["status"], "chosen": rec["result"]["chosen"],
                     "vm_worst": rec["result"]["vm_worst"], "phi_peak": _peak(rec),
                     "tfc": max(tf) if tf and None not in tf else None,
                     "assembled": sum(b["assembled"] for b in v["by_frame"].values()),
@@ -365,33 +365,51 @@ def front_rows(d: Design) -> list[dict]:
 
 def front_markdown(d: Design) -> str:
     R = front_rows(d)
-    lines = ["| force bound φ_max | status | worst Vm | peak φ (validation) | median time from "
-             "contact | assembled (both frames) | peak within the bound |", "|" + " --- |" * 7]
+    lines = ["| force bound φ_max | status | chosen | worst Vm | peak φ (validation) | median time "
+             "from contact | assembled (both frames) | peak within the bound |", "|" + " --- |" * 8]
     for r in R:
         bound = "none" if r["force_max"] is None else f"{r['force_max']:g}"
         tfc = "—" if r["tfc"] is None else f"{r['tfc']:.2f}"
         within = "—" if r["within"] is None else ("yes" if r["within"] else "no")
-        lines.append(f"| {bound} | {r['status']} | {r['vm_worst']:.3f} | {r['phi_peak']:.3g} | "
+        lines.append(f"| {bound} | {r['status']} | {r['chosen']} | {r['vm_worst']:.3f} | "
+                     f"{r['phi_peak']:.3g} | "
                      f"{tfc} | {r['assembled']}/{r['n']} | {within} |")
-    return "\n".join(lines) + "\n"
+    closed = [r for r in R if r["status"] == "closed" and r["force_max"] is not None]
+    tight = min(closed, key=lambda r: r["force_max"]) if closed else None
+    text = ""
+    if tight and R and R[0]["force_max"] is None:
+        u = R[0]
+        text = (f"\nThe tightest bound that closed is {tight['force_max']:g}: peak φ "
+                f"{tight['phi_peak']:.3g} against {u['phi_peak']:.3g} unbounded (÷"
+                f"{u['phi_peak'] / tight['phi_peak']:.0f}), worst Vm {tight['vm_worst']:.3f} against "
+                f"{u['vm_worst']:.3f}"
+                + (f", median time {tight['tfc']:.2f} against {u['tfc']:.2f}"
+                   if tight["tfc"] is not None and u["tfc"] is not None else "") + ".\n")
+    return "\n".join(lines) + "\n" + text
 
 
 def plot_front(d: Design):
     """The front task's designs against their force bound: peak φ over the validation
     against the median time from the first contact (left) and against the worst Vm
-    (right); filled: closed, open: open, crosses: infeasible; labels the bound."""
+    (right); filled: closed, hollow: open, crosses: infeasible; the labels are the bounds
+    (with the status), one label for the bounds that kept the same A."""
     R = front_rows(d)
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    groups: dict = {}            # the bounds that kept the same A share one point and label
     for r in R:
-        lab = "none" if r["force_max"] is None else f"{r['force_max']:g}"
-        mk = {"closed": dict(marker="o"), "open": dict(marker="o", mfc="white"),
-              "infeasible": dict(marker="x")}[r["status"]]
-        for ax, y in zip(axes, ("tfc", "vm_worst")):
-            if r[y] is None or not math.isfinite(r["phi_peak"]):
+        key = (round(r["phi_peak"], 9), r["tfc"], r["vm_worst"])
+        b = "none" if r["force_max"] is None else f"{r['force_max']:g}"
+        groups.setdefault(key, {}).setdefault(r["status"], []).append(b)
+    for (phi, tfc, vm), by_status in groups.items():
+        label = "; ".join(f"{', '.join(bs)} ({st})" for st, bs in by_status.items())
+        for ax, y in zip(axes, (tfc, vm)):
+            if y is None or not math.isfinite(phi):
                 continue
-            ax.plot(r["phi_peak"], r[y], color="tab:red", ms=7, ls="", **mk)
-            ax.annotate(lab, (r["phi_peak"], r[y]), textcoords="offset points", xytext=(5, 4),
-                        fontsize=7)
+            for st in by_status:
+                mk = {"closed": dict(marker="o"), "open": dict(marker="o", mfc="white"),
+                      "infeasible": dict(marker="x")}[st]
+                ax.plot(phi, y, color="tab:red", ms=7, ls="", **mk)
+            ax.annotate(label, (phi, y), textcoords="offset points", xytext=(6, 4), fontsize=7)
     for ax, yl in zip(axes, ("median time from first contact\n[W of travel]",
                              "worst Vm (velocity extremals)")):
         ax.set_xscale("log")
