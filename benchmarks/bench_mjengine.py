@@ -2,7 +2,7 @@
 start-by-start agreement with the quasi-static simulator (docs/theory.md §16.4).
 
 Run: ``.venv/bin/python benchmarks/bench_mjengine.py [--starts 50]
-[--part settings|compare|refine|all]``.
+[--part settings|compare|refine|force|all]``.
 
 - **settings**: for rect AR 6 μ 0.3 and rect AR 2 μ 0.3 under the identity, velocity and
   friction A (tool frame), the outcome counts with 95 % Wilson intervals, the median time
@@ -10,6 +10,10 @@ Run: ``.venv/bin/python benchmarks/bench_mjengine.py [--starts 50]
   the largest depth of the recorded poses by :func:`admlib.geometry.penetration_depth`
   (independent of MuJoCo), for the default settings, the step and the peg's mass halved,
   harder and softer contacts.
+- **force**: the peak contact force φ of chapter 9's force-front designs (rect AR 12 μ 0.3,
+  ``--force-max`` 10 and 100) on the first 40 validation starts, world frame: the
+  quasi-static simulator beside MuJoCo at its default settings, the contact time
+  constant at 4 and 8 steps, h/2 and d 0.99.
 - **refine**: the committed set's starts that end differently because of MuJoCo's soft
   contacts (``soft_marginal``, ``soft_move``, ``soft_rest``), again at h/2, at h/4 and
   with d 0.99.
@@ -119,7 +123,8 @@ def compare_part(a):
 
 
 REFINE = (("h/2", dict(dt=0.005, mass=5e-10)), ("h/4", dict(dt=0.0025, mass=2.5e-10)),
-          ("d 0.99", dict(dmin=0.99, dmax=0.99)))
+          ("d 0.99", dict(dmin=0.99, dmax=0.99)),
+          ("d 0.99 and 1.25·μ", dict(dmin=0.99, dmax=0.99, mu_scale=1.25)))
 
 
 def refine_part(a):
@@ -127,7 +132,8 @@ def refine_part(a):
     (:func:`admlib.figures.insertion_stats.why_differ`: ``soft_marginal``, ``soft_move``,
     ``soft_rest``),
     rolled out again in MuJoCo at h/2 and h/4 (the peg's mass scaled with h) and with
-    harder contact rows (impedance d 0.99): how many then end as the quasi-static
+    harder contact rows (impedance d 0.99), and those with μ raised by a quarter in MuJoCo
+    (does more friction hold a marginal rest?): how many then end as the quasi-static
     simulator does.  A difference that is MuJoCo's compliance shrinks with the step (the
     rows' time constant is 2h) or with d."""
     from admlib.figures import insertion_data as idata
@@ -151,7 +157,9 @@ def refine_part(a):
             q = mc.starts(shape, ar, mu)[J]
             same = []
             for _, kw in REFINE:
-                r = simulate_mujoco(task, A, q, nominal_frame=frame, **kw)
+                kw = dict(kw)
+                mu_run = mu * kw.pop("mu_scale", 1.0)
+                r = simulate_mujoco(task, A, q, mu=mu_run, nominal_frame=frame, **kw)
                 same.append(int(np.sum(r.outcome == c["outcome"][J])))
             t = tot.setdefault(cls, np.zeros(1 + len(REFINE), int))
             t += [len(J), *same]
@@ -163,12 +171,45 @@ def refine_part(a):
             f"at {nm} {k} ({k / n:.0%})" for (nm, _), k in zip(REFINE, same)))
 
 
+FORCE_SETTINGS = (("default", {}), ("time constant 4 steps", dict(timeconst_steps=4.0)),
+                  ("time constant 8 steps", dict(timeconst_steps=8.0)),
+                  ("h/2", dict(dt=0.005, mass=5e-10)), ("d 0.99", dict(dmin=0.99, dmax=0.99)))
+
+
+def force_part(a):
+    """Peak φ of the bounded insertion designs in both engines (docs/theory.md §17.9)."""
+    import json
+    from admlib.geometry import Task
+    from admlib.paths import DATA_DIR
+    from admlib.selection.closure import validation_starts
+    for fm in (10, 100):
+        p = DATA_DIR / "runs" / "rect" / "insertion" / f"rect-ar12.00-mu0.30-both-fmax{fm}.json"
+        if not p.exists():
+            print(f"{p}: missing (insertion-runs --shape rect --ar 12 --mu 0.3 --force-max {fm})")
+            continue
+        r = json.loads(p.read_text())
+        task, A = Task.from_json(r["task"]), np.array(r["result"]["admittance"])
+        q = validation_starts(task, 40, 1)
+        qs = simulate(task, A, q, nominal_frame="world")
+        print(f"force bound {fm}: chosen {r['result']['chosen']}, eigenvalues of A "
+              f"{np.round(np.linalg.eigvalsh(A), 6).tolist()}; quasi-static peak φ "
+              f"{qs.phi_max.max():.3g}, median {np.median(qs.phi_max):.3g}", flush=True)
+        for nm, kw in FORCE_SETTINGS:
+            m = simulate_mujoco(task, A, q, nominal_frame="world", **kw)
+            print(f"  MuJoCo {nm}: assembled {int(np.sum(m.outcome == 0))}/{len(q)}, peak φ "
+                  f"{m.phi_max.max():.3g}, median {np.median(m.phi_max):.3g}, depth "
+                  f"{m.penetration.max():.3g} W", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--starts", type=int, default=50)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--part", choices=("settings", "compare", "refine", "all"), default="all")
+    ap.add_argument("--part", choices=("settings", "compare", "refine", "force", "all"),
+                    default="all")
     a = ap.parse_args()
+    if a.part in ("force", "all"):
+        force_part(a)
     if a.part in ("refine", "all"):
         refine_part(a)
     if a.part in ("compare", "all"):
