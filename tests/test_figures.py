@@ -454,7 +454,7 @@ def _required_numbers():
     out += [f"3.{k}" for k in range(1, 18)] + [f"4.{k}" for k in range(1, 17)]
     out += [f"5.{k}" for k in range(1, 17)] + [f"6.{k}" for k in range(1, 13)]
     out += [f"{L}.{k}" for L in "ABC" for k in range(1, 13)] + ["D.2", "D.3", "D.4"]
-    out += [f"8.{k}" for k in range(1, 18)]
+    out += [f"8.{k}" for k in range(1, 18)] + [f"9.{k}" for k in range(1, 8)]
     return out
 
 
