@@ -12,6 +12,11 @@ $(STAMP): environment.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(VPIP) install --upgrade pip
 	$(VPIP) install -r environment.txt
+	# jupyter-events' jsonschema[format-nongpl] pulls in rfc3987-syntax, which jsonschema
+	# imports when present and which compiles its Lark grammars at import: 2.5 s in every
+	# process that imports jsonschema (each kernel, each CLI subprocess). admlib checks no
+	# string formats; without it jsonschema skips the IRI formats and pip check is clean.
+	$(VPIP) uninstall -y -q rfc3987-syntax lark
 	$(VPIP) install --no-deps -e .
 	$(VPY) -m ipykernel install --sys-prefix --name python3
 	touch $@

@@ -123,6 +123,27 @@ def _mujoco_check(task, A, frames, n, seed):
     return out
 
 
+def _checks(task, A, frames, force_max, validate_n, mujoco, seed, timings, log):
+    """The chosen A on fresh starts: the quasi-static validation (its record entry, or
+    None) and the MuJoCo check; their times into ``timings``."""
+    from .selection.closure import validate
+    t = time.perf_counter()
+    val = None
+    if validate_n:
+        v = validate(task, A, frames=frames, n=validate_n, seed=seed)
+        val = {"n": v.n, "seed": v.seed, "stream": "validation", "by_frame": v.by_frame,
+               "passed": v.passed(),
+               "force_within_bound": (None if force_max is None else all(
+                   b["phi_max"] <= force_max for b in v.by_frame.values()))}
+        log("validation: " + ", ".join(f"{f} {b['assembled']}/{v.n} (failure ≤ "
+                                       f"{b['failure_upper_95']:.2%} at 95 %)" for f, b in v.by_frame.items()))
+    timings["validate"] = round(time.perf_counter() - t, 3)
+    t = time.perf_counter()
+    mj = _mujoco_check(task, A, frames, mujoco, seed) if mujoco else None
+    timings["mujoco"] = round(time.perf_counter() - t, 3)
+    return val, mj
+
+
 def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float | None = None,
                      train_starts: int = 200, rounds: int = 4, validate_n: int = 3000,
                      mujoco: int = 0, seed: int = 1, select_kw: dict | None = None,
@@ -133,7 +154,7 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
     ``minimise``: what picks among the closed candidates (:data:`MINIMISED`)."""
     from . import __version__
     from .errors import AdmlibError
-    from .selection.closure import close_over_paths, failure_upper_bound, validate
+    from .selection.closure import close_over_paths, failure_upper_bound
     from .simulate.core import SIM_VERSION
     from .uniqueness import FRAMES
     frames = tuple(frames)
@@ -163,21 +184,8 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
              for x in c.candidates]
     chosen = next(x for x in cands if x["source"] == label.get(c.chosen, c.chosen))
     timings = {k: round(v, 3) for k, v in c.timings.items()}
-    t = time.perf_counter()
     A = np.array(chosen["admittance"])            # a11 = 1: φ in the record's units
-    val = None
-    if validate_n:
-        v = validate(task, A, frames=frames, n=validate_n, seed=seed)
-        val = {"n": v.n, "seed": v.seed, "stream": "validation", "by_frame": v.by_frame,
-               "passed": v.passed(),
-               "force_within_bound": (None if force_max is None else all(
-                   b["phi_max"] <= force_max for b in v.by_frame.values()))}
-        log("validation: " + ", ".join(f"{f} {b['assembled']}/{v.n} (failure ≤ "
-                                       f"{b['failure_upper_95']:.2%} at 95 %)" for f, b in v.by_frame.items()))
-    timings["validate"] = round(time.perf_counter() - t, 3)
-    t = time.perf_counter()
-    mj = _mujoco_check(task, A, frames, mujoco, seed) if mujoco else None
-    timings["mujoco"] = round(time.perf_counter() - t, 3)
+    val, mj = _checks(task, A, frames, force_max, validate_n, mujoco, seed, timings, log)
     timings["total"] = round(time.perf_counter() - wall, 3)
     status = ("closed" if any(x["closed"] for x in cands) else
               "open" if any(x["certified"] for x in cands) else "infeasible")

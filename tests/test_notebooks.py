@@ -89,7 +89,9 @@ def test_a_shape_chapter_reads_the_smoke_set_of_its_shape(executed, nb):
     n = len(F.smoke_specs(shape))
     assert re.search(rf"^{n} run records of the ", _markdown(executed["executed"] / f"{nb}.ipynb"),
                      re.M)
-    assert len(list((executed["cache"] / "runs" / shape).glob("*/*.json"))) == n
+    runs = [p for p in (executed["cache"] / "runs" / shape).glob("*/*.json")
+            if p.parent.name != "insertion"]          # chapter 9's smoke designs are beside them
+    assert len(runs) == n
 
 
 @pytest.mark.parametrize("nb", NOTEBOOKS)

@@ -37,7 +37,7 @@ lengths in peg widths W, Vm in units of the nominal speed, angles in degrees.
 
 >>> rows = manifest_rows()
 >>> len(rows), rows[0].number, rows[0].stem
-(130, '1.2', 'fig-1-2-contact-state')
+(137, '1.2', 'fig-1-2-contact-state')
 >>> sorted({r.notebook for r in rows})[:2]
 ['01-introduction', '02-method']
 """

@@ -14,7 +14,8 @@ so scaled).  Every number in the text is computed here; nothing is typed in.
   bound (``<task>-both-fmax<F>.json``, ``insertion-runs --force-max F``) beside it.
 - **Smoke.** ``smoke``: one design of :data:`SMOKE_TASK` at :data:`SMOKE_DESIGN`'s tiny
   settings and one with the bound :data:`SMOKE_FORCE`, computed into the smoke cache
-  with the rollouts of that task (the numbers then say nothing; the chapter runs).
+  with the rollouts of that task under :data:`SMOKE_KINDS` (the numbers then say
+  nothing; the chapter runs).
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ import numpy as np
 from matplotlib.ticker import NullFormatter, ScalarFormatter
 
 from ..paths import DATA_DIR, SMOKE_CACHE
-from ..simulate.montecarlo import FRAMES, MC_KINDS, load_rollouts, mc_specs, run_rollouts
+from ..simulate.montecarlo import FRAMES, load_rollouts, mc_specs, run_rollouts
 from .base import plt
 from .insertion_data import (MJ_STARTS, NAMES, SMOKE_MJ_STARTS, SMOKE_STARTS, MonteCarlo)
 from .insertion_paths import COLOR
@@ -40,9 +41,9 @@ __all__ = ["setting_markdown", "FRONT_TASK", "SMOKE_TASK", "SMOKE_DESIGN", "SMOK
 
 FRONT_TASK = ("rect", 12.0, 0.3)     # the task of the force front (the largest peak φ unbounded)
 SMOKE_TASK = ("rect", 6.0, 0.3)
-SMOKE_DESIGN = dict(train_starts=4, rounds=0, validate_n=12, mujoco=SMOKE_MJ_STARTS,
-                    select_kw={"size": 8, "maxiter": 5, "rounds": 0},
-                    seed_kinds=("rcc", "identity"))
+SMOKE_DESIGN = dict(train_starts=4, rounds=0, validate_n=6, mujoco=2,
+                    select_kw={"size": 8, "maxiter": 5, "rounds": 0}, seed_kinds=("rcc",))
+SMOKE_KINDS = ("rcc", "identity", "insertion")    # the smoke rollouts: no run record needed
 SMOKE_FORCE = 1.0
 TIME_TOL = 0.01      # W of travel: a median-time difference below this is a tie
 RATE_MIN = 0.99      # an alternative counts for the time criterion at this success or more
@@ -106,10 +107,10 @@ def load(data_dir=None, *, smoke=False, recompute=False, allow_missing=False, lo
     if smoke:
         from .runs import load_runs
         data_dir = Path(data_dir) if data_dir else SMOKE_CACHE
-        load_runs("rect", data_dir, smoke=True)
+        load_runs("rect", data_dir, smoke=True)      # the velocity record of the price table
         _smoke_records(data_dir, log)
         tasks, front_task = [SMOKE_TASK], SMOKE_TASK
-        kinds, n_qs, n_mj = (*MC_KINDS, "insertion"), SMOKE_STARTS, SMOKE_MJ_STARTS
+        kinds, n_qs, n_mj = SMOKE_KINDS, SMOKE_STARTS, SMOKE_MJ_STARTS
     else:
         data_dir = Path(data_dir) if data_dir else DATA_DIR
         tasks = [(s, a, m) for s in SET_SHAPES for a in SET_AR for m in SET_MU]
@@ -314,13 +315,16 @@ def thesis_price(d: Design) -> list[dict]:
     optimum of the task's run record."""
     from ..contact import analyse
     from ..geometry import make_task
-    from ..run import _entries
+    from ..metric import ideal_twist, velocity_metric
+    from ..motion import resolve_motion
     from ..simulate.admittances import MissingRecord, selected_record
     out = []
     for t in d.tasks():
         task = make_task(*t)
         A = np.array(d.records[t]["result"]["admittance"], float)
-        vm = max(e["vm"] for e in _entries(task, A, analyse(task).velocity, True))
+        cs = analyse(task).velocity
+        mot = resolve_motion(A[None], cs.wn, cs.wt, cs.nc, task.t0, task.mu)
+        vm = float(np.max(velocity_metric(mot.t[0], ideal_twist(task, cs.q), task.peg)))
         try:
             _, vel = selected_record(task, "velocity", d.mc.data_dir)
             v0 = float(vel["result"]["vm_worst"])

@@ -33,7 +33,7 @@ admittance and frame of a task starts from the same poses (a paired comparison).
 
 >>> s = mc_specs(kinds=KINDS, frames=FRAMES)
 >>> len(s), s[0]
-(180, RolloutSpec(shape='rect', ar=2.0, mu=0.3, admittance='velocity', starts=1000, seed=1, frame='tool', engine='quasistatic', protocol='gap', gap=0.2))
+(216, RolloutSpec(shape='rect', ar=2.0, mu=0.3, admittance='velocity', starts=1000, seed=1, frame='tool', engine='quasistatic', protocol='gap', gap=0.2))
 >>> rollout_path(s[1], "data").as_posix()
 'data/rollouts/rect/rect-ar02.00-mu0.30-velocity-world.json'
 """
