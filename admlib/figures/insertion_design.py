@@ -465,10 +465,7 @@ def verdict_markdown(d: Design) -> str:
     recs = [d.records[t] for t in d.tasks()]
     closed = [t for t in d.tasks() if d.records[t]["status"] == "closed"]
     others = [t for t in d.tasks() if d.records[t]["status"] != "closed"]
-    all_ok = {}
-    for e in d.mc.engines:
-        for r in T[e]:
-            all_ok.setdefault(e, []).append(r["insertion"]["rate"])
+    all_ok = {e: [r["insertion"]["rate"] for r in T[e]] for e in d.mc.engines}
     lines = [f"- **Design.** {len(closed)} of {len(recs)} tasks closed over their own paths"
              + (f"; not closed: {', '.join(_task_name(t) for t in others)}" if others else "")
              + "."]

@@ -133,9 +133,7 @@ def _insertion_rows() -> list[Row]:
            ("paired", "the velocity-selected A against each other admittance, start by start"),
            ("engines", "quasi-static simulator against MuJoCo, start by start"),
            ("outcomes", "outcomes and jam causes per admittance, frame and engine")]
-    return [Row(f"8.{k + 1}", f"fig-8-{k + 1}-{slug}", nb,
-                f"{ro}, data/runs" if slug == "failures" else ro, cap)
-            for k, (slug, cap) in enumerate(out)]
+    return _numbered(8, nb, out, lambda slug: f"{ro}, data/runs" if slug == "failures" else ro)
 
 
 def _design_rows() -> list[Row]:
@@ -151,7 +149,13 @@ def _design_rows() -> list[Row]:
            ("medians", "median time from the first contact per task, every admittance "
                        "(hollow: success below 99 %)"),
            ("front", "the design under a force bound: peak force, median time and worst Vm")]
-    return [Row(f"9.{k + 1}", f"fig-9-{k + 1}-{slug}", nb, data, cap)
+    return _numbered(9, nb, out, lambda slug: data)
+
+
+def _numbered(chapter: int, nb: str, out, data) -> list[Row]:
+    """A chapter's rows in order: (slug, caption) pairs numbered from 1, ``data(slug)``
+    the data each reads."""
+    return [Row(f"{chapter}.{k + 1}", f"fig-{chapter}-{k + 1}-{slug}", nb, data(slug), cap)
             for k, (slug, cap) in enumerate(out)]
 
 
