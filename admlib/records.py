@@ -307,18 +307,30 @@ def write_text_atomic(text: str, path) -> Path:
     return path
 
 
+_VALID = set()      # SHA-256 digests of record texts that passed check_record (this process)
+
+
 def read_record(path) -> dict:
     """Read and validate a record; a corrupt or schema-invalid file raises RecordError
-    naming the file."""
+    naming the file.  A text already validated in this process (the same bytes, by
+    SHA-256) is parsed but not validated again: schema validation costs ~0.1 s a record,
+    and the rollout and chapter code reads the same records many times."""
+    import hashlib
     path = Path(path)
     try:
-        rec = json.loads(path.read_text())
+        raw = path.read_bytes()
+        rec = json.loads(raw)
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise RecordError(f"{path}: unreadable run record ({e})") from None
+    digest = hashlib.sha256(raw).digest()
+    if digest in _VALID:
+        return rec
     try:
-        return check_record(rec)
+        check_record(rec)
     except RecordError as e:
         raise RecordError(f"{path}: {e}") from None
+    _VALID.add(digest)
+    return rec
 
 
 def read_task(path) -> Task:

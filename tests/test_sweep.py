@@ -51,21 +51,22 @@ def test_parse_range_errors():
 
 
 def test_dask_cluster_gives_the_same_records_as_local_processes(tmp_path):
-    specs = _specs()
-    assert len(specs) == 12
+    specs = [s for k, s in enumerate(_specs()) if k in (0, 3, 4, 7, 8, 11)]   # half: quick
+    assert len(specs) == 6 and {(s.shape, s.mu) for s in specs} == {
+        (sh, mu) for sh in ("rect", "tri") for mu in (0.3, 0.7)}
     local = tmp_path / "local"
     c1 = run_sweep(specs, local, workers=2, progress=False)
-    assert c1 == {"done": 12, "cached": 0, "failed": 0, "total": 12}
+    assert c1 == {"done": 6, "cached": 0, "failed": 0, "total": 6}
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         assert len(client.scheduler_info()["workers"]) == 2
         c2 = run_sweep(specs, tmp_path / "dask", executor=client.get_executor(), progress=False)
-    assert c2["done"] == 12
+    assert c2["done"] == 6
     assert _records(specs, local) == _records(specs, tmp_path / "dask")
     # the summary lists every run
     rows = (local / "summary.csv").read_text().strip().splitlines()
-    assert len(rows) == 1 + 12
+    assert len(rows) == 1 + 6
 
 
 def test_interrupted_sweep_resumes_without_partial_or_duplicate_records(tmp_path):

@@ -356,14 +356,16 @@ def rcc_sensitivity(mc: MonteCarlo, ratios=TUNE_RATIOS, depth=1.0, starts=2) -> 
     top-centre (1: the tip), per task and frame, quasi-static: read from the tuned
     RCC's tuning grids where the set has them (their own tuning starts,
     :mod:`admlib.simulate.tuning`), else simulated here on the first ``starts`` starts
-    of each task at the set's lowest μ (a smoke set has no tuned RCC).  Rows {shape, ar, mu, frame, ratio, n,
-    assembled, time_median (median insertion time of the assembled), source}."""
+    of each task at the set's lowest μ (a smoke set has no tuned RCC, and simulates its
+    first task only).  Rows {shape, ar, mu, frame, ratio, n, assembled, time_median
+    (median insertion time of the assembled), source}."""
     rows = _tuning_rows(mc, depth)
     if rows:
         return sorted(rows, key=lambda r: (mc.tasks().index((r["shape"], r["ar"], r["mu"])),
                                            mc.frames.index(r["frame"]), r["ratio"]))
     out = []
-    for t in [t for t in mc.tasks() if t[2] == mc.mus[0] and (mc.strict or mc.reproducible(*t))]:
+    tasks = [t for t in mc.tasks() if t[2] == mc.mus[0] and (mc.strict or mc.reproducible(*t))]
+    for t in tasks[:1] if mc.smoke else tasks:
         for frame in mc.frames:
             d = next((d for k, d in mc.docs.items() if k[:3] == t and k[4:] == (frame, "quasistatic")),
                      None)
