@@ -219,15 +219,17 @@ def binding(rec: dict, certify_grid: bool = True) -> list[dict]:
 def rollout_check(task, A, starts: int = 24, seed: int = 1) -> dict:
     """Insertions (:func:`admlib.simulate.simulate`) of ``A``, the identity and an RCC
     (:func:`admlib.simulate.admittances.rcc_admittance`) from the same ``starts`` random
-    starts (``numpy.random.default_rng(seed)``): {kind: outcome counts and
-    ``left_bounds``}."""
-    from .simulate import random_starts, simulate
+    starts (``numpy.random.default_rng(seed)``), the three in one batch
+    (:func:`admlib.simulate.simulate_many`): {kind: outcome counts and ``left_bounds``}."""
+    from .simulate import random_starts, simulate_many
     from .simulate.admittances import rcc_admittance
     from .simulate.core import OUTCOMES
     q = random_starts(task, starts, np.random.default_rng(seed))
+    kinds = (("design", A), ("identity", np.eye(3)), ("rcc", rcc_admittance(task)))
+    every = simulate_many(task, [np.asarray(M, float) for _, M in kinds], q)
     out = {}
-    for kind, M in (("design", A), ("identity", np.eye(3)), ("rcc", rcc_admittance(task))):
-        res = simulate(task, np.asarray(M, float), q)
+    for (kind, _), r in zip(kinds, every):
+        res = r["tool"]
         c = res.counts()
         out[kind] = {**{k: int(c[k]) for k in OUTCOMES},
                      "left_bounds": int(res.left_bounds.sum()), "starts": int(len(q))}

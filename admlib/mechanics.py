@@ -235,13 +235,16 @@ def twist_forces(t0, An0, At0, An1, At1, p1, s1, p2, s2):
 # ----------------------------------------------------------------------------
 # The simulator's held-contact solve
 # ----------------------------------------------------------------------------
-def held_solution(A, t0, mu, wn, wt, nc, sref):
+def held_solution(A, t0, mu, wn, wt, nc, sref, g=None):
     """Every contact held, continued through its sign changes, with the friction signs
     −``sref`` fixed (docs/theory.md §5): φ (K, 2), unbounded values as ±1e150, and the
     sliding speeds sref·(w_t·t) (K, 2), and the twist t (K, 3): continuous event functions of the simulator for
     a contact unloading (φ = 0) and sticking (slide = 0).  ``A`` (3, 3), ``t0`` (3,) or
     (K, 3),
     ``mu`` scalar, ``wn``, ``wt`` (K, 2, 3), ``nc`` (K,) 1 or 2, ``sref`` (K, 2).
+    ``A`` may also be a stack (G, 3, 3) with ``g`` (K,) the admittance of each row
+    (several admittances in one batch: the products are formed for every one of them
+    and each row takes its own, so a row's numbers do not depend on the stack).
 
     >>> wn = np.array([[[0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]])
     >>> wt = np.array([[[-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])
@@ -250,13 +253,24 @@ def held_solution(A, t0, mu, wn, wt, nc, sref):
     >>> phi.tolist(), slide.round(12).tolist()
     ([[1.0, 0.0]], [[0.1, 0.0]])
     """
-    P = contact_products(np.asarray(A, float)[None], wn, wt)
-    t0 = np.broadcast_to(np.asarray(t0, float), (len(wn), 3))
+    A = np.asarray(A, float)
+    P = contact_products(A[None] if A.ndim == 2 else A, wn, wt)
+    K = len(wn)
+    if g is None:                       # one admittance (a stack of one, or (3, 3))
+        def own(x):
+            return x[0]
+    else:
+        g, r = np.asarray(g, int), np.arange(K)
+
+        def own(x):
+            return x[g, r]
+    G, H = [[own(x) for x in row] for row in P.G], [[own(x) for x in row] for row in P.H]
+    An, At = [own(x) for x in P.An], [own(x) for x in P.At]
+    t0 = np.broadcast_to(np.asarray(t0, float), (K, 3))
     n0 = np.einsum("kia,ka->ki", wn, t0)
     m1, m2 = -mu * sref[:, 0], -mu * sref[:, 1]
-    M11, M12, M21, M22 = held_matrix(P.G[0][0][0], P.G[0][1][0], P.G[1][0][0], P.G[1][1][0],
-                                     P.H[0][0][0], P.H[0][1][0], P.H[1][0][0], P.H[1][1][0],
-                                     m1, m2)
+    M11, M12, M21, M22 = held_matrix(G[0][0], G[0][1], G[1][0], G[1][1],
+                                     H[0][0], H[0][1], H[1][0], H[1][1], m1, m2)
     one = nc == 1
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         p1 = np.where(one, -n0[:, 0] / M11, 0.0)
@@ -265,8 +279,8 @@ def held_solution(A, t0, mu, wn, wt, nc, sref):
     phi = np.stack([np.where(one, p1, q1), np.where(one, 0.0, q2)], -1)
     phi = np.nan_to_num(phi, nan=-1e300, posinf=1e300, neginf=-1e300)
     phi = np.clip(phi, -1e150, 1e150)
-    t = twist_one(t0, phi[:, 0, None], P.An[0][0], P.At[0][0], m1[:, None])
-    t = t + phi[:, 1, None] * (P.An[1][0] + m2[:, None] * P.At[1][0])
+    t = twist_one(t0, phi[:, 0, None], An[0], At[0], m1[:, None])
+    t = t + phi[:, 1, None] * (An[1] + m2[:, None] * At[1])
     return phi, sref * np.einsum("kja,ka->kj", wt, t), t
 
 

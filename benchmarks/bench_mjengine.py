@@ -16,7 +16,10 @@ Run: ``.venv/bin/python benchmarks/bench_mjengine.py [--starts 50]
   constant at 4 and 8 steps, h/2 and d 0.99.
 - **refine**: the committed set's starts that end differently because of MuJoCo's soft
   contacts (``soft_marginal``, ``soft_move``, ``soft_rest``), again at h/2, at h/4 and
-  with d 0.99.
+  with d 0.99 and 0.999 (each also with MuJoCo's μ × 1.25); those that d 0.999 does not
+  bring back are started in MuJoCo at the simulator's rest pose (d 0.999): held there,
+  the paths parted before the rest; moved on, MuJoCo's contacts do not hold the pose that
+  rigid Coulomb contacts hold.
 - **compare**: start by start against :func:`admlib.simulate.simulate` (tool frame) on
   the same starts; lists every start whose outcome differs.
 
@@ -124,7 +127,25 @@ def compare_part(a):
 
 REFINE = (("h/2", dict(dt=0.005, mass=5e-10)), ("h/4", dict(dt=0.0025, mass=2.5e-10)),
           ("d 0.99", dict(dmin=0.99, dmax=0.99)),
-          ("d 0.99 and 1.25·μ", dict(dmin=0.99, dmax=0.99, mu_scale=1.25)))
+          ("d 0.99 and 1.25·μ", dict(dmin=0.99, dmax=0.99, mu_scale=1.25)),
+          ("d 0.999", dict(dmin=0.999, dmax=0.999)),
+          ("d 0.999 and 1.25·μ", dict(dmin=0.999, dmax=0.999, mu_scale=1.25)))
+HOLD = dict(dmin=0.999, dmax=0.999)     # the rest-pose test's contact rows
+
+
+def _rest_poses(task, A, q0, settings):
+    """The simulator's final poses from starts q0 (re-simulated with the file's
+    ``settings``), each lifted clear of the fixed part (by the least power-of-two multiple
+    of 1e-8 W that clears it, plus 1e-7 W)."""
+    from admlib.geometry import penetration_depth
+    st = {k: v for k, v in settings.items() if k != "record"}
+    qf = simulate(task, A, q0, **st).q_final.copy()
+    for k in range(len(qf)):
+        lift = 0.0
+        while penetration_depth(task, (qf[k] + [0.0, lift, 0.0])[None])[0] > 1e-9:
+            lift = max(1e-8, 2 * lift)
+        qf[k, 1] += lift + 1e-7
+    return qf
 
 
 def refine_part(a):
@@ -132,10 +153,11 @@ def refine_part(a):
     (:func:`admlib.figures.insertion_stats.why_differ`: ``soft_marginal``, ``soft_move``,
     ``soft_rest``),
     rolled out again in MuJoCo at h/2 and h/4 (the peg's mass scaled with h) and with
-    harder contact rows (impedance d 0.99), and those with μ raised by a quarter in MuJoCo
-    (does more friction hold a marginal rest?): how many then end as the quasi-static
-    simulator does.  A difference that is MuJoCo's compliance shrinks with the step (the
-    rows' time constant is 2h) or with d."""
+    harder contact rows (impedance d 0.99 and 0.999), and those with μ raised by a quarter
+    in MuJoCo (does more friction hold a marginal rest?): how many then end as the
+    quasi-static simulator does.  A difference that is MuJoCo's compliance shrinks with the
+    step (the rows' time constant is 2h) or with d.  The starts that d 0.999 does not bring
+    back: MuJoCo (d 0.999) started at the simulator's rest pose, holds it or moves on."""
     from admlib.figures import insertion_data as idata
     from admlib.figures.insertion_stats import why_differ
     mc = idata.load()
@@ -155,20 +177,58 @@ def refine_part(a):
             if not J:
                 continue
             q = mc.starts(shape, ar, mu)[J]
-            same = []
-            for _, kw in REFINE:
+            same, res = [], {}
+            for nm, kw in REFINE:
                 kw = dict(kw)
                 mu_run = mu * kw.pop("mu_scale", 1.0)
-                r = simulate_mujoco(task, A, q, mu=mu_run, nominal_frame=frame, **kw)
-                same.append(int(np.sum(r.outcome == c["outcome"][J])))
-            t = tot.setdefault(cls, np.zeros(1 + len(REFINE), int))
-            t += [len(J), *same]
+                res[nm] = simulate_mujoco(task, A, q, mu=mu_run, nominal_frame=frame, **kw).outcome
+                same.append(int(np.sum(res[nm] == c["outcome"][J])))
+            # the starts that d 0.999 does not bring back, started at the simulator's rest
+            # pose: does MuJoCo hold it (at rest), or move on from it?
+            left = np.nonzero(res["d 0.999"] != c["outcome"][J])[0]
+            held = creep = 0
+            if cls != "soft_rest" and len(left):
+                qr = _rest_poses(task, A, q[left], mc.doc(*key[:4], frame)["settings"])
+                r = simulate_mujoco(task, A, qr, mu=mu,
+                                    nominal_frame=frame, any_pose=True, **HOLD)
+                held = int(np.sum(r.outcome == OUTCOMES.index("jammed")))
+                creep = _creeps(task, A, mu, frame, qr[r.outcome != OUTCOMES.index("jammed")])
+            t = tot.setdefault(cls, np.zeros(4 + len(REFINE), int))
+            t += [len(J), *same, len(left), held, creep]
             print(f"{shape} AR {ar:g} μ {mu:g} {kind} {frame} {cls}: {len(J)} starts; as the "
-                  "simulator " + ", ".join(f"at {nm} {k}" for (nm, _), k in zip(REFINE, same)),
-                  flush=True)
-    for cls, (n, *same) in tot.items():
+                  "simulator " + ", ".join(f"at {nm} {k}" for (nm, _), k in zip(REFINE, same))
+                  + f"; not at d 0.999: {len(left)}, of which MuJoCo holds the simulator's rest "
+                  f"pose at d 0.999: {held}, creeps from it: {creep}", flush=True)
+    for cls, (n, *same, left, held, creep) in tot.items():
         print(f"{cls}: {n} starts; as the simulator " + ", ".join(
-            f"at {nm} {k} ({k / n:.0%})" for (nm, _), k in zip(REFINE, same)))
+            f"at {nm} {k} ({k / n:.0%})" for (nm, _), k in zip(REFINE, same))
+            + f"; not at d 0.999: {left}, of which MuJoCo started at the simulator's rest pose "
+            f"(d 0.999) holds it: {held}, moves on from it: {left - held} (creeping, as "
+            f"defined in _creeps: {creep})")
+
+
+CREEP_TIME = 0.5      # nominal-travel units of MuJoCo from the simulator's rest pose
+CREEP_MOVE = 1e-3     # W: a move this large in CREEP_TIME is not rest (MuJoCo's rest_speed)
+
+
+def _creeps(task, A, mu, frame, qr) -> int:
+    """How many of the rest poses qr MuJoCo (d 0.999) leaves by *creep*: within
+    CREEP_TIME it moves more than CREEP_MOVE (tip displacement), and at the pose it
+    reaches rigid Coulomb contacts still hold the peg at rest
+    (:func:`admlib.figures.insertion_stats.rigid_rest_margin` ≤ 0 within 0.02 W plus
+    MuJoCo's depth).  The rigid model would not move there: MuJoCo's friction, whose
+    rows have no position term, slips under the sustained load (its soft constraints
+    trade slip for force; MuJoCo documentation, Computation, soft contact model)."""
+    from admlib.figures.insertion_stats import REST_TOUCH, rigid_rest_margin
+    from admlib.geometry import tip_world
+    if not len(qr):
+        return 0
+    r = simulate_mujoco(task, A, qr, mu=mu, nominal_frame=frame, any_pose=True,
+                        max_time=CREEP_TIME, **HOLD)
+    move = np.hypot(*(tip_world(task, r.q_final) - tip_world(task, qr)).T)
+    return int(sum(m > CREEP_MOVE and rigid_rest_margin(task, A, qf, mu, frame,
+                                                         REST_TOUCH + p) <= 0
+                   for m, qf, p in zip(move, r.q_final, r.penetration)))
 
 
 FORCE_SETTINGS = (("default", {}), ("time constant 4 steps", dict(timeconst_steps=4.0)),

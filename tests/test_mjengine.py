@@ -166,6 +166,19 @@ def test_bad_inputs_name_the_value():
         simulate_mujoco(task, np.eye(3), [q], dt=0.0)
 
 
+def test_any_pose_starts_from_a_pose_outside_the_bounds_but_not_inside_the_part():
+    """A diagnosis from another engine's pose: outside the misalignment bounds it is no
+    valid start, but ``any_pose`` rolls it out; a penetrating pose is refused either way."""
+    task = rect_task(6, 0.3)
+    q = _start(task, 0.0, math.radians(30.0))          # beyond the ±5° bounds
+    with pytest.raises(StartError, match="outside the misalignment bounds"):
+        simulate_mujoco(task, np.eye(3), [q])
+    r = simulate_mujoco(task, np.eye(3), [q], any_pose=True, max_time=2.0)
+    assert r.steps[0] > 0 and np.isfinite(r.q_final).all()
+    with pytest.raises(StartError, match="penetrates"):
+        simulate_mujoco(task, np.eye(3), [[0.3, 1.0, 0.0]], any_pose=True)
+
+
 def test_friction_A_on_rect_ar2_wedges_at_two_contacts():
     """The friction-selected A (eigenvalues 6e-6 … 1) tips the peg into both chamfers,
     where it comes to rest held by two contacts (docs/theory.md §16.4)."""

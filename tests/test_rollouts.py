@@ -391,3 +391,25 @@ def test_the_insertion_kind_reads_its_record_and_goes_stale_with_it(tmp_path):
     _run([spec], tmp_path, logs)
     assert any("stale rollout file (the admittance changed)" in m for m in logs), logs
     assert M.read_doc(M.rollout_path(spec, tmp_path))["admittance"]["matrix"] == A2
+
+
+def test_a_tasks_quasistatic_files_share_one_batch_and_match_one_file_at_a_time(tmp_path):
+    """run_rollouts simulates the quasi-static files of one task in one batch
+    (run_rollout_group); each file holds what run_rollout gives for its spec alone: the
+    same outcomes, reasons and counts, the numbers to rounding, the same settings."""
+    specs = M.mc_specs(("rect",), (6.0,), (0.3,), ("rcc", "identity"), starts=6,
+                       frames=("tool", "world"))
+    assert len(specs) == 4 and M._group_key(specs[0]) == M._group_key(specs[-1]) is not None
+    c = _run(specs, tmp_path)
+    assert c["done"] == 4
+    for s in specs:
+        got = json.loads(M.rollout_path(s, tmp_path).read_text())
+        A, src = M.resolve_admittance(s, tmp_path)
+        alone = M.run_rollout(s, A, src, c.get("settings"))
+        assert got["counts"] == alone["counts"] and got["settings"] == alone["settings"]
+        for k, v in alone["paths"].items():
+            if isinstance(v[0], str) or k in ("outcome", "steps", "events", "ambiguous"):
+                assert got["paths"][k] == v, k
+            else:
+                np.testing.assert_allclose(np.array(got["paths"][k], float), np.array(v, float),
+                                           rtol=1e-9, atol=1e-12, err_msg=k)

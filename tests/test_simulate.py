@@ -774,18 +774,21 @@ def test_no_failure_comes_from_the_start_protocol_on_the_18_tasks():
     Free flight is t = t0 whatever A, so the first contact is the same under every
     admittance: checked for the identity and the nearly singular friction-selected A."""
     from admlib.geometry import bound_violation
+    from admlib.simulate import simulate_many
     from admlib.simulate.starts import draw_starts
     bad, n = [], 0
+    kinds = ("identity", "friction")
     for shape in ("rect", "tri", "stake"):
         for ar in (2.0, 6.0, 12.0):
             for mu in (0.3, 0.7):
                 task = make_task(shape, ar, mu)
                 q = draw_starts(task, 8, np.random.default_rng([3, int(ar), int(10 * mu)]))
+                res = dict(zip(kinds, simulate_many(task, [admittance(task, k) for k in kinds], q,
+                                                    frames=("tool", "world"), max_steps=60)))
                 for frame in ("tool", "world"):
                     first = {}
-                    for kind in ("identity", "friction"):
-                        r = simulate(task, admittance(task, kind), q, nominal_frame=frame,
-                                     max_steps=60)
+                    for kind in kinds:
+                        r = res[kind][frame]
                         first[kind] = r.q_first
                         touched = np.isfinite(r.first_contact)
                         out = np.ones(len(q), bool)
@@ -1055,3 +1058,39 @@ def test_rest_consistency_agrees_with_a_linear_programme():
         assert rest_consistent(A, wn, wt, t0, mu)[0] == ref
         n_rest += ref
     assert 20 < n_rest < 180
+
+
+def test_several_admittances_in_one_batch_give_each_one_alone_s_paths():
+    """simulate_many: the identity, the RCC and the friction-selected A on rect AR 6
+    μ 0.3, both frames, in one batch, against simulate of each alone: the same outcomes,
+    states, reasons and branches, and the numbers to rounding (NumPy's products round
+    with the batch's size, as simulate's own do)."""
+    from admlib.simulate import simulate_many
+    task = rect_task(6, 0.3)
+    q = _random_starts(task, 8, 3)
+    As = [np.eye(3), rcc_admittance(task), admittance(task, "friction")]
+    many = simulate_many(task, As, q, frames=("tool", "world"), record=True)
+    assert [sorted(m) for m in many] == [["tool", "world"]] * 3
+    for A, m in zip(As, many):
+        for f, r in m.items():
+            one = simulate(task, A, q, nominal_frame=f, record=True)
+            assert r.outcomes == one.outcomes and r.states == one.states
+            assert r.reason == one.reason and r.branch_final == one.branch_final
+            for k in ("time", "q_final", "phi_max", "vm_worst", "path_length", "first_contact"):
+                np.testing.assert_allclose(getattr(r, k), getattr(one, k), rtol=1e-9, atol=1e-12)
+            assert np.array_equal(r.steps, one.steps) and np.array_equal(r.ambiguous, one.ambiguous)
+            assert len(r.paths) == len(q) and r.paths[0]["q"].shape == one.paths[0]["q"].shape
+
+
+def test_simulate_many_bad_inputs_name_the_value():
+    from admlib.simulate import simulate_many
+    task = rect_task(2, 0.3)
+    q = _random_starts(task, 2, 3)
+    with pytest.raises(ValueError, match="'robot'"):
+        simulate_many(task, [np.eye(3)], q, frames=("robot",))
+    with pytest.raises(ValueError, match="frames="):
+        simulate_many(task, [np.eye(3)], q, nominal_frame="world")
+    with pytest.raises(AdmittanceError):
+        simulate_many(task, [np.eye(3), -np.eye(3)], q)
+    with pytest.raises(ValueError, match="at least one"):
+        simulate_many(task, [], q)

@@ -179,7 +179,8 @@ WHY = {"pessimistic": "an ambiguous event: the rigid Coulomb problem admitted re
                         "the peg (they cannot at 0.9·μ); MuJoCo's regularised sticking gave way",
        "soft_move": "rest was the rigid problem's only answer (no ambiguous event), with more "
                     "than 10 % of μ to spare; MuJoCo, whose contacts penetrate and whose "
-                    "friction is regularised, moved on",
+                    "friction is regularised, moved on (docs/theory.md §16.4 measures which: "
+                    "harder contact rows, a path parted before the rest, or friction creep)",
        "soft_rest": "MuJoCo came to rest on two contacts where rigid contacts cannot hold the "
                     "peg (the wrist's push outside their friction cones at its pose)",
        "chamfer45": "both fail flush on the 45° chamfer: one at rest at |θ| = 45°, the other "

@@ -126,9 +126,14 @@ class Closure:
 
 
 def _simulate(task, A, starts, frames, record, max_steps):
-    from ..simulate import simulate
-    return {f: simulate(task, A, starts, nominal_frame=f, record=record, max_steps=max_steps)
-            for f in frames}
+    """{frame: Rollouts} of one A: every frame in one batch (:func:`simulate_many`)."""
+    return _simulate_all(task, [A], starts, frames, record, max_steps)[0]
+
+
+def _simulate_all(task, As, starts, frames, record, max_steps):
+    """[{frame: Rollouts}] of several A from the same starts, all in one batch."""
+    from ..simulate import simulate_many
+    return simulate_many(task, As, starts, frames=frames, record=record, max_steps=max_steps)
 
 
 def _own_paths(task, ext: InsertionProblem, grid: ConfigSet, params, res) -> dict:
@@ -161,8 +166,10 @@ def _own_paths(task, ext: InsertionProblem, grid: ConfigSet, params, res) -> dic
 def _judge_seeds(task, ext, grid, known, train, frames, max_steps) -> list:
     """The known admittances judged on their own training paths, as the rounds are."""
     out = []
-    for i, A in enumerate(known):
-        res = _simulate(task, A, train, frames, True, max_steps)
+    if not len(known):
+        return out
+    every = _simulate_all(task, list(known), train, frames, True, max_steps)
+    for i, (A, res) in enumerate(zip(known, every)):
         rep = _own_paths(task, ext, grid, params_from_admittance(A), res)
         out.append({"source": f"seed {i}", "admittance": np.asarray(A).tolist(),
                     **{k: rep[k] for k in ("closed", "certified", "failures", "vm_worst",

@@ -10,13 +10,13 @@ See :mod:`admlib.simulate.core` for the simulator (:mod:`~admlib.simulate.steppe
 from .cli import add_commands as _add_simulate
 from .cli import random_starts, summary
 from .core import (JAM_CAUSES, OUTCOMES, SIM_VERSION, Rollouts, Settings, StartError,
-                   check_starts, simulate)
+                   check_starts, simulate, simulate_many)
 from .pairs import Pairs, expo, state_id, task_pairs
 from .starts import PROTOCOLS, START_GAP, draw_starts
 from .stepper import FRAMES
 
 __all__ = ["add_commands", "random_starts", "summary", "OUTCOMES", "JAM_CAUSES", "SIM_VERSION",
-           "Rollouts", "Settings", "StartError", "check_starts", "simulate", "Pairs", "expo",
+           "Rollouts", "Settings", "StartError", "check_starts", "simulate", "simulate_many", "Pairs", "expo",
            "state_id", "task_pairs", "FRAMES", "PROTOCOLS", "START_GAP", "draw_starts"]
 
 

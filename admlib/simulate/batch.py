@@ -22,10 +22,12 @@ NO_PROGRESS = 20     # zero-length events in a row that stop a path (a defect if
 
 
 class Batch:
-    """N paths of one (task, A, μ', settings); see the module doc."""
+    """N paths of one (task, A, μ', settings); see the module doc.  ``g`` (N,): each
+    path's admittance group when ``sim`` holds several (:class:`Stepper`)."""
 
-    def __init__(self, task: Task, sim: Stepper, q, st, outcomes, causes):
+    def __init__(self, task: Task, sim: Stepper, q, st, outcomes, causes, g=None):
         self.task, self.sim, self.st = task, sim, st
+        self.g = None if g is None else np.asarray(g, int)
         self.O, self.C = outcomes, causes          # outcome indices, JAM_CAUSES
         N, P = len(q), sim.P
         self.q = q.copy()
@@ -91,9 +93,14 @@ class Batch:
             if self.stick[k] and self.nc[k] == 2:
                 self.stop(k, self.O["jammed"], self.C["rest"])
 
+    def grp(self, rows):
+        """The groups of ``rows`` (None: one admittance)."""
+        return None if self.g is None else self.g[rows]
+
     def probe(self, rows, q=None):
         q = self.q[rows] if q is None else q
-        return self.sim.probe(q, self.held[rows], self.nc[rows], self.stick[rows], self.sref[rows])
+        return self.sim.probe(q, self.held[rows], self.nc[rows], self.stick[rows], self.sref[rows],
+                              self.grp(rows))
 
     def stats(self, rows, qq, p, raw=None, dur=None, F=None):
         """Clocks, path length and the running maxima after rows moved to qq."""
@@ -131,7 +138,7 @@ class Batch:
     # -- the loop -------------------------------------------------------------------
     def start(self):
         N = len(self.q)
-        self.set_held(np.arange(N), resolve(self.sim, self.q, self.held))
+        self.set_held(np.arange(N), resolve(self.sim, self.q, self.held, self.g))
         p = self.probe(np.arange(N))
         self.tw, self.ev0, self.lam0 = p["t"].copy(), p["ev"].copy(), p["lam"].copy()
         if self.st.record:
@@ -146,7 +153,7 @@ class Batch:
         sim, st = self.sim, self.st
         h = np.where(self.nc[rows] > 0, st.dt, st.free_step)
         raw, q1, F = sim.advance(self.q[rows], self.held[rows], self.nc[rows], self.stick[rows],
-                                 self.sref[rows], h, self.tw[rows])
+                                 self.sref[rows], h, self.tw[rows], self.grp(rows))
         p1 = self.probe(rows, q1)
         e0 = self.ev0[rows]
         trig = (p1["ev"] - np.minimum(e0, 0) < -sim.trig) & (e0 >= -sim.trig)
@@ -178,7 +185,8 @@ class Batch:
         self.pend[re] = False
         s, rw, qs, Fs, pe, col = sim.locate(self.q[re], self.held[re], self.nc[re],
                                             self.stick[re], self.sref[re], self.tw[re],
-                                            self.ev0[re], self.ph[re], self.ptrig[re], self.pev[re])
+                                            self.ev0[re], self.ph[re], self.ptrig[re], self.pev[re],
+                                            self.grp(re))
         self.q[re] = qs
         self.steps[re] += 1
         self.nev[re] += 1
@@ -192,7 +200,7 @@ class Batch:
         rr = re[self.outcome[re] == RUN]
         if not len(rr):
             return
-        self.set_held(rr, resolve(sim, self.q[rr], self.held[rr]))
+        self.set_held(rr, resolve(sim, self.q[rr], self.held[rr], self.grp(rr)))
         p2 = self.probe(rr)
         self.take(rr, p2)
         still = np.linalg.norm(p2["t"], axis=1) < 1e-9

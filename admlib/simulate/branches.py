@@ -89,10 +89,11 @@ def _candidates(st: Stepper, q, held):
     return (np.array(rows), np.array(sets, int).reshape(-1, 2), br[:, 0] == STICK, br[:, 1:])
 
 
-def _consistent(st: Stepper, qc, sets, ncd, stick, sref):
-    """Consistency of every candidate branch (see the module doc) and its twist."""
+def _consistent(st: Stepper, qc, sets, ncd, stick, sref, gc=None):
+    """Consistency of every candidate branch (see the module doc) and its twist
+    (``gc``: each candidate's admittance group, :class:`Stepper`)."""
     M = len(qc)
-    t, phi, fr, _ = st.motion(qc, sets, ncd, stick, sref)
+    t, phi, fr, _ = st.motion(qc, sets, ncd, stick, sref, gc)
     slot = np.arange(2) < ncd[:, None]
     # TOL relative to the branch's own scale: forces to its largest φ, a slide's slip
     # to its twist (a nearly singular A can pivot at 20× the nominal speed with φ ≈ 500,
@@ -101,7 +102,7 @@ def _consistent(st: Stepper, qc, sets, ncd, stick, sref):
     v_scale = np.maximum(1.0, np.linalg.norm(t, axis=1, keepdims=True))
     tol = TOL * np.where(stick[:, None], f_scale, v_scale)
     qe = expo(qc, EPS * t)
-    _, phe, fre, _ = st.motion(qe, sets, ncd, stick, sref)
+    _, phe, fre, _ = st.motion(qe, sets, ncd, stick, sref, gc)
     # at the pose: a margin ≥ −TOL·scale, or one that crosses zero within the first
     # LEAD of the trial motion (the event's location error: a slip of −1.8e-8 rising to
     # +1.1e-6 under an A with ‖A‖ ≈ 1e3, where the stick margin was located to 1e-11)
@@ -117,13 +118,15 @@ def _consistent(st: Stepper, qc, sets, ncd, stick, sref):
     if rest.any():
         i = np.nonzero(rest)[0]
         wn, wt = st.wrenches(qc[i], sets[i])
-        t0 = st.nominal(qc[i])
-        m = resolve_coulomb(st.A[None], wn, wt, np.full(len(i), 2), t0, st.mu)
-        jam = m.mode[0] == MODE_JAM
-        unsure = ~jam & (m.count[0] > 1)
-        if unsure.any():
-            j = np.nonzero(unsure)[0]
-            jam[j] = rest_consistent(st.A, wn[j], wt[j], t0[j], st.mu)
+        gi = np.zeros(len(i), int) if gc is None else gc[i]
+        t0 = st.nominal(qc[i], None if gc is None else gi)
+        m = resolve_coulomb(st.As, wn, wt, np.full(len(i), 2), t0, st.mu)
+        r = np.arange(len(i))
+        jam = m.mode[gi, r] == MODE_JAM
+        unsure = ~jam & (m.count[gi, r] > 1)
+        for a in np.unique(gi[unsure]):
+            j = np.nonzero(unsure & (gi == a))[0]
+            jam[j] = rest_consistent(st.As[a], wn[j], wt[j], t0[j], st.mu)
         cons[i] = jam
         t[i] = 0.0
     return cons, t, np.zeros(M, bool) | rest
@@ -161,14 +164,15 @@ def _geometry_ok(st: Stepper, qc, sets, t):
     return ~pen & ~off
 
 
-def resolve(st: Stepper, q, held):
+def resolve(st: Stepper, q, held, g=None):
     """The next held set and branch at poses q: dict of ``held`` (K, 2), ``stick``
-    (K,), ``sref`` (K, 2), ``found`` (K,), ``ambiguous`` (K,)."""
+    (K,), ``sref`` (K, 2), ``found`` (K,), ``ambiguous`` (K,).  ``g``: each pose's
+    admittance group (:class:`Stepper`)."""
     K = len(q)
     rows, sets, stick, sref = _candidates(st, q, held)
     ncd = (sets >= 0).sum(1)
     qc = q[rows]
-    good, t, rest = _consistent(st, qc, sets, ncd, stick, sref)
+    good, t, rest = _consistent(st, qc, sets, ncd, stick, sref, None if g is None else g[rows])
     j = np.nonzero(good)[0]
     good[j] = _geometry_ok(st, qc[j], sets[j], t[j])
     out = dict(held=np.full((K, 2), -1), stick=np.zeros(K, bool), sref=np.zeros((K, 2)),

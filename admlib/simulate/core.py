@@ -62,7 +62,8 @@ from ..geometry import Task, bound_violation, penetration_depth
 from ..screws import AdmittanceError, check_admittance
 from .stepper import FRAMES
 
-__all__ = ["OUTCOMES", "JAM_CAUSES", "SIM_VERSION", "Settings", "Rollouts", "simulate",
+__all__ = ["OUTCOMES", "JAM_CAUSES", "SIM_VERSION", "Settings", "Rollouts", "simulate", "simulate_many",
+           "simulate_pairs",
            "check_law", "check_starts", "StartError"]
 
 OUTCOMES = ("assembled", "jammed", "stalled", "out_of_bounds", "step_limit")
@@ -252,16 +253,84 @@ def simulate(task: Task, A, starts, *, mu: float | None = None,
     q = check_starts(task, starts)
     sim = Stepper(task, A, mu, st.nominal_frame, st.oob_theta, st.oob_x, st.project)
     b = Batch(task, sim, q, st, {n: k for k, n in enumerate(OUTCOMES)}, JAM_CAUSES).run()
-    paths = b.paths
-    if st.record:
-        paths = [{k: np.array(v) if k != "state" else list(v) for k, v in pth.items()}
-                 for pth in paths]
+    return _rollouts(task, sim, b, q, slice(None), st.record, _time.perf_counter() - wall)
+
+
+def _rollouts(task, sim, b, q, sl, record, wall_s) -> Rollouts:
+    """The :class:`Rollouts` of the rows ``sl`` of a finished batch b (starts q)."""
     from ..metric import rms_misalignment
-    return Rollouts(starts=q, outcome=b.outcome, states=b.states, time=b.time,
-                    path_length=b.plen, phi_max=b.phip.max(1), phi_pairs=b.phip,
-                    pair_ids=sim.pr.ids, vm_worst=b.vmw, theta_max=b.thmax, xtip_max=b.xtmax,
-                    left_bounds=b.left, first_contact=b.first, q_first=b.q_first,
-                    contact_time=b.tcon, final_rms=rms_misalignment(task, b.q),
-                    q_final=b.q.copy(), steps=b.steps, events=b.nev, ambiguous=b.namb,
-                    reason=b.reason, branch_final=[b.branch(k) for k in range(len(q))],
-                    paths=paths, wall_s=_time.perf_counter() - wall)
+    rows = np.arange(len(b.outcome))[sl]
+    paths = None
+    if record:
+        paths = [{k: np.array(v) if k != "state" else list(v) for k, v in b.paths[k].items()}
+                 for k in rows]
+    return Rollouts(starts=q[rows], outcome=b.outcome[rows], states=[b.states[k] for k in rows],
+                    time=b.time[rows], path_length=b.plen[rows], phi_max=b.phip[rows].max(1),
+                    phi_pairs=b.phip[rows], pair_ids=sim.pr.ids, vm_worst=b.vmw[rows],
+                    theta_max=b.thmax[rows], xtip_max=b.xtmax[rows], left_bounds=b.left[rows],
+                    first_contact=b.first[rows], q_first=b.q_first[rows],
+                    contact_time=b.tcon[rows], final_rms=rms_misalignment(task, b.q[rows]),
+                    q_final=b.q[rows].copy(), steps=b.steps[rows], events=b.nev[rows],
+                    ambiguous=b.namb[rows], reason=[b.reason[k] for k in rows],
+                    branch_final=[b.branch(k) for k in rows], paths=paths, wall_s=wall_s)
+
+
+def simulate_many(task: Task, admittances, starts, *, frames=("tool",), mu: float | None = None,
+                  settings: Settings | None = None, **kw) -> list[dict]:
+    """:func:`simulate` of every admittance in every frame from the same starts, in one
+    batch: [{frame: Rollouts} per admittance].  Each path is the one :func:`simulate`
+    gives alone, to rounding: the rows of a batch are independent, but NumPy's matrix
+    products round with the batch's size (as :func:`simulate`'s own paths differ in the
+    last bits with the starts batched beside them); ``tests/test_simulate.py`` checks the
+    outcomes equal and the numbers to 1e-9.  One batch of many paths costs far less than
+    many small ones, whose time goes into NumPy's per-call overhead
+    (``benchmarks/bench_insertion.py``).
+    ``kw`` overrides :class:`Settings` fields except ``nominal_frame``; ``wall_s`` of each
+    is the whole batch's."""
+    st = settings or Settings()
+    if "nominal_frame" in kw:
+        raise ValueError("simulate_many takes frames=, not nominal_frame")
+    if kw:
+        st = Settings(**{**st.__dict__, **kw})
+    frames = tuple(frames)
+    bad = [f for f in frames if f not in FRAMES]
+    if bad or not frames:
+        raise ValueError(f"frames must be of {', '.join(FRAMES)}, got {list(frames)}")
+    admittances = list(admittances)
+    if not admittances:
+        raise ValueError("simulate_many needs at least one admittance")
+    pairs = [(A, f) for A in admittances for f in frames]
+    res = simulate_pairs(task, pairs, starts, mu=mu, settings=st)
+    return [dict(zip(frames, res[i * len(frames):(i + 1) * len(frames)]))
+            for i in range(len(admittances))]
+
+
+def simulate_pairs(task: Task, pairs, starts, *, mu: float | None = None,
+                   settings: Settings | None = None) -> list:
+    """:func:`simulate` of every (A, frame) of ``pairs`` from the same starts, in one
+    batch (:func:`simulate_many`): a Rollouts per pair; ``wall_s`` of each is the whole
+    batch's."""
+    import time as _time
+
+    from .batch import Batch
+    from .stepper import Stepper
+    wall = _time.perf_counter()
+    st = settings or Settings()
+    pairs = list(pairs)
+    if not pairs:
+        raise ValueError("simulate_pairs needs at least one (admittance, frame)")
+    bad = [f for _, f in pairs if f not in FRAMES]
+    if bad:
+        raise ValueError(f"frames must be of {', '.join(FRAMES)}, got {bad}")
+    checked = [check_law(task, A, mu) for A, _ in pairs]
+    mu = checked[0][1]
+    q = check_starts(task, starts)
+    As = np.array([A for A, _ in checked])
+    sim = Stepper(task, As, mu, tuple(f for _, f in pairs), st.oob_theta, st.oob_x, st.project)
+    N, C = len(q), len(pairs)
+    qq = np.tile(q, (C, 1))
+    b = Batch(task, sim, qq, st, {n: k for k, n in enumerate(OUTCOMES)}, JAM_CAUSES,
+              g=np.repeat(np.arange(C), N)).run()
+    wall_s = _time.perf_counter() - wall
+    return [_rollouts(task, sim, b, qq, slice(c * N, (c + 1) * N), st.record, wall_s)
+            for c in range(C)]

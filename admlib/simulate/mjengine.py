@@ -85,9 +85,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import Task, tip_world
+from ..geometry import Task, penetration_depth, tip_world
 from ..metric import rms_misalignment
-from .core import ASSEMBLED, JAMMED, OUT_OF_BOUNDS, STALLED, STEP_LIMIT, Rollouts, check_starts
+from .core import (ASSEMBLED, JAMMED, OUT_OF_BOUNDS, STALLED, STEP_LIMIT, Rollouts, StartError,
+                   check_starts)
 from .mjmodel import (NOMINAL_FRAMES, SLOT_WIDTH, SLOTS, MjSettings, build_mjcf, convex_pieces,
                       nominal_twist_body)
 
@@ -314,6 +315,16 @@ def _run(eng: _Engine, q: np.ndarray) -> _Paths:
     return acc
 
 
+def _any_poses(task: Task, poses) -> np.ndarray:
+    """Poses (N, 3) that are finite and do not penetrate the fixed part, or StartError."""
+    q = np.array(poses, dtype=float).reshape(-1, 3)
+    bad = ~np.isfinite(q).all(1) | (penetration_depth(task, q) > 1e-9)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise StartError(f"pose {k} q = {q[k].tolist()} is not finite or penetrates the fixed part")
+    return q
+
+
 def _check(task: Task, A, mu, nominal_frame: str, st: MjSettings):
     if nominal_frame not in NOMINAL_FRAMES:
         raise ValueError(f"nominal_frame must be one of {', '.join(NOMINAL_FRAMES)}, "
@@ -335,11 +346,13 @@ def _check(task: Task, A, mu, nominal_frame: str, st: MjSettings):
 
 def simulate_mujoco(task: Task, A, starts, *, mu: float | None = None,
                     nominal_frame: str = "tool", settings: MjSettings | None = None,
-                    **kw) -> Rollouts:
+                    any_pose: bool = False, **kw) -> Rollouts:
     """Roll out every start in MuJoCo under admittance A (body frame, body origin) at
     friction μ' (default the task's), with the nominal motion in ``nominal_frame``
     (``tool`` or ``world``, :func:`nominal_twist_body`).  ``kw`` overrides
-    :class:`MjSettings` fields.  Returns :class:`admlib.simulate.core.Rollouts` with
+    :class:`MjSettings` fields.  ``any_pose``: the starts need only be finite and not
+    penetrate the fixed part (a diagnosis from another engine's contact pose, which may
+    lie outside the misalignment bounds).  Returns :class:`admlib.simulate.core.Rollouts` with
     ``ambiguous`` 0 (MuJoCo's convex contact problem has one solution), ``events`` the
     number of changes of the loaded pieces, and the extra arrays ``penetration`` (the
     largest depth MuJoCo reported, W) and ``hole_dv`` (the fixed part's largest speed
@@ -353,7 +366,7 @@ def simulate_mujoco(task: Task, A, starts, *, mu: float | None = None,
     if kw:
         st = MjSettings(**{**st.__dict__, **kw})
     A, mu = _check(task, A, mu, nominal_frame, st)
-    q = check_starts(task, starts)
+    q = _any_poses(task, starts) if any_pose else check_starts(task, starts)
     eng = _Engine(task, A, mu, nominal_frame, st)
     acc = _run(eng, q)
     names = tuple(f"fixed{k}" for k in range(eng.P))

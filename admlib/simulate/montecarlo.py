@@ -182,7 +182,6 @@ def run_rollout(spec: RolloutSpec, A, source: str, settings: dict | None = None,
     """Simulate the spec's starts under A (in a worker) and return the cache document;
     for rcc-tuned, tune the RCC first on the tuning starts (quasi-static), unless
     ``tuning`` (a current quasi-static file's ``tuning``, with A its matrix) is given."""
-    from .. import __version__
     st = Settings(**{**(settings or {}), "nominal_frame": spec.frame})
     task = spec.task()
     q = spec_starts(spec)
@@ -195,6 +194,37 @@ def run_rollout(spec: RolloutSpec, A, source: str, settings: dict | None = None,
         extra = {"tuning": {"starts": TUNE_STARTS, "grid": table}}
     run, st_doc = _engine(spec, st)
     res = run(task, np.array(A, float), q)
+    return _document(spec, A, source, q, res, st_doc, extra)
+
+
+def run_rollout_group(specs, As, sources, settings: dict | None = None) -> list:
+    """The quasi-static specs of one task and start set (not rcc-tuned, which is tuned
+    first), simulated in one batch (:func:`admlib.simulate.core.simulate_pairs`: each path
+    as :func:`run_rollout` gives it, to rounding; many small batches cost NumPy's
+    per-call overhead many times): their cache documents, in order."""
+    from .core import simulate_pairs
+    st = Settings(**{**(settings or {}), "nominal_frame": "tool"})
+    task, q = specs[0].task(), spec_starts(specs[0])
+    res = simulate_pairs(task, [(np.array(A, float), s.frame) for s, A in zip(specs, As)], q,
+                         settings=st)
+    for r in res:                 # each file's provenance: an equal share of the batch's time
+        r.wall_s /= len(res)
+    return [_document(s, A, src, q, r, {**asdict(st), "nominal_frame": s.frame}, {})
+            for s, A, src, r in zip(specs, As, sources, res)]
+
+
+def _group_key(spec: RolloutSpec):
+    """Specs with the same key can share one batch (:func:`run_rollout_group`); None:
+    run alone (MuJoCo, or rcc-tuned, which is tuned first)."""
+    if spec.engine != "quasistatic" or spec.admittance == "rcc-tuned":
+        return None
+    return (spec.shape, spec.ar, spec.mu, spec.starts, spec.seed, spec.protocol, spec.gap)
+
+
+def _document(spec, A, source, q, res, st_doc, extra) -> dict:
+    """The cache document of one spec's rollouts ``res`` from starts q."""
+    from .. import __version__
+    task = spec.task()
     tables, cols = doc_columns(res)
     doc = {"schema": SCHEMA,
            "task": {"shape": spec.shape, "aspect_ratio": spec.ar, "mu": spec.mu,
@@ -306,24 +336,33 @@ def tuned_sibling(spec: RolloutSpec, settings: dict, data_dir=DATA_DIR):
 def _collect(executor, todo, adm, st, data_dir, counts, bar, log, t0):
     """Submit the specs to run, write each file as it finishes, report progress."""
     every = max(1, len(todo) // 50)
-    pending = {}
+    pending, groups = {}, {}
     for s in todo:
+        k = _group_key(s)
+        if k is not None:
+            groups.setdefault(k, []).append(s)
+            continue
         sib = tuned_sibling(s, st, data_dir)
         args = (sib[0], adm[s][1], st, sib[1]) if sib else (adm[s][0], adm[s][1], st)
-        pending[executor.submit(run_rollout, s, *args)] = s
+        pending[executor.submit(run_rollout, s, *args)] = [s]
+    for G in groups.values():
+        pending[executor.submit(run_rollout_group, G, [adm[s][0] for s in G],
+                                [adm[s][1] for s in G], st)] = G
     while pending:
         finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
         for f in finished:
-            s = pending.pop(f)
+            G = pending.pop(f)
             try:
-                write_doc(f.result(), rollout_path(s, data_dir))
-                counts["done"] += 1
+                docs = f.result()
+                for s, doc in zip(G, docs if isinstance(docs, list) else [docs]):
+                    write_doc(doc, rollout_path(s, data_dir))
+                    counts["done"] += 1
             except Exception as exc:           # recorded; the others go on
-                counts["failed"] += 1
-                log(f"failed: {s.label()}: {type(exc).__name__}: {exc}")
+                counts["failed"] += len(G) - sum(rollout_path(s, data_dir).exists() for s in G)
+                log(f"failed: {', '.join(s.label() for s in G)}: {type(exc).__name__}: {exc}")
             n = counts["done"] + counts["failed"]
             if bar is not None:
-                bar.update(1)
+                bar.update(len(G))
                 bar.set_postfix(done=counts["done"], cached=counts["cached"],
                                 failed=counts["failed"])
             elif n % every == 0 or n == len(todo):

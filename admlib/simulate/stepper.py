@@ -47,7 +47,11 @@ BRANCHES = ("free", "slide", "pivot", "rest")
 
 @dataclass(eq=False)
 class Stepper:
-    """Mechanics and events of one (task, A, μ', nominal frame)."""
+    """Mechanics and events of one (task, A, μ', nominal frame).
+
+    Several admittances and frames in one batch: ``A`` a stack (G, 3, 3) and ``frame`` a
+    tuple of G frames; every method then takes ``g`` (K,), the group of each row (None:
+    group 0).  Each row's numbers are those of a Stepper of its own group alone."""
 
     task: Task
     A: np.ndarray
@@ -59,8 +63,14 @@ class Stepper:
     pr: Pairs = field(init=False)
 
     def __post_init__(self):
-        if self.frame not in FRAMES:
-            raise ValueError(f"nominal_frame must be one of {', '.join(FRAMES)}, got {self.frame!r}")
+        self.A = np.asarray(self.A, float)
+        self.As = self.A[None] if self.A.ndim == 2 else self.A          # (G, 3, 3)
+        self.frames = (self.frame,) if isinstance(self.frame, str) else tuple(self.frame)
+        if len(self.frames) != len(self.As):
+            raise ValueError(f"{len(self.As)} admittances need as many frames, got {self.frames}")
+        for f in self.frames:
+            if f not in FRAMES:
+                raise ValueError(f"nominal_frame must be one of {', '.join(FRAMES)}, got {f!r}")
         self.pr = task_pairs(self.task)
         self.t0 = self.task.t0
         self.P = len(self.pr.ids)
@@ -73,11 +83,18 @@ class Stepper:
         self.tip = np.array(self.task.tip)
 
     # -- the mechanics --------------------------------------------------------
-    def nominal(self, q):
+    def nominal(self, q, g=None):
         """t0 in the body frame per pose (K, 3): ``tool``, the task's t0 as it is (a move
         along the peg's axis); ``world``, its linear part taken in world axes,
         t0_B = (R(θ)ᵀ·v0, ω0), so that (0, −1, 0) is a Cartesian move straight down."""
-        return nominal_twist(q[:, 2], self.frame, self.t0)        # admlib.screws
+        if g is None or len(set(self.frames)) == 1:
+            return nominal_twist(q[:, 2], self.frames[0], self.t0)        # admlib.screws
+        fr = np.array(self.frames)[g]
+        t = np.empty((len(q), 3))
+        for f in set(self.frames):
+            on = fr == f
+            t[on] = nominal_twist(q[on, 2], f, self.t0)
+        return t
 
     def wrenches(self, q, held):
         """Normal and tangent wrenches (K, 2, 3) of the held slots (slot −1: pair 0)."""
@@ -85,34 +102,42 @@ class Stepper:
         pts, nrm = zip(*(self.pr.contact_frames(q, h[:, k]) for k in (0, 1)))
         return contact_wrenches(np.stack(pts, 1), np.stack(nrm, 1))
 
-    def held_solution(self, wn, wt, nc, sref, t0=None):
+    def held_solution(self, wn, wt, nc, sref, t0=None, g=None):
         """The every-contact-held sliding solution continued through its sign changes,
         with the friction signs −sref fixed: φ (K, 2) (unbounded → ±large) and the
         sliding speeds sref·(w_t·t) (K, 2), continuous event functions for unloading
         and sticking.  ``t0``: (K, 3) nominal twists (default the task's).  The formula:
         :func:`admlib.mechanics.held_solution`."""
-        return held_solution(self.A, self.t0 if t0 is None else t0, self.mu, wn, wt, nc, sref)
+        return held_solution(self.As, self.t0 if t0 is None else t0, self.mu, wn, wt, nc, sref, g)
 
-    def stick_solution(self, wn, wt, t0):
+    def stick_solution(self, wn, wt, t0, g=None):
         """One sticking contact (slot 0): normal force φ and friction ψ (K,) with
         w_n·t = w_t·t = 0, continued through sign changes (singular → φ = −large)."""
-        P = contact_products(self.A[None], wn[:, :1], wt[:, :1])       # admlib.mechanics
+        P = contact_products(self.As, wn[:, :1], wt[:, :1])       # admlib.mechanics
+        if g is None:
+            def own(x):
+                return x[0]
+        else:
+            r = np.arange(len(wn))
+
+            def own(x):
+                return x[g, r]
         n0, d0 = (wn[:, 0] * t0).sum(1), (wt[:, 0] * t0).sum(1)
-        det, u1, u2 = cramer(P.G[0][0][0], P.H[0][0][0], P.Tn[0][0][0], P.Tt[0][0][0], n0, d0)
+        det, u1, u2 = cramer(own(P.G[0][0]), own(P.H[0][0]), own(P.Tn[0][0]), own(P.Tt[0][0]), n0, d0)
         ok = np.abs(det) > 1e-300
         ds = np.where(ok, det, 1.0)
         phi = np.clip(np.where(ok, u1 / ds, -1e150), -1e150, 1e150)
         psi = np.clip(np.where(ok, u2 / ds, 0.0), -1e150, 1e150)
         z = np.zeros((len(phi), 1))
-        t = twist_forces(t0, P.An[0][0], P.At[0][0], 0.0, 0.0, phi[:, None], psi[:, None], z, z)
+        t = twist_forces(t0, own(P.An[0]), own(P.At[0]), 0.0, 0.0, phi[:, None], psi[:, None], z, z)
         return phi, psi, t
 
-    def motion(self, q, held, nc, stick, sref):
+    def motion(self, q, held, nc, stick, sref, g=None):
         """The held motion on its branch: twist (K, 3), φ (K, 2), friction margins
         (K, 2) (slide: the slip; stick: μ'φ − |ψ|), ok (every held contact loaded and
         its friction consistent)."""
         K = len(q)
-        t = self.nominal(q)
+        t = self.nominal(q, g)
         phi, fr = np.zeros((K, 2)), np.ones((K, 2))
         ok = np.ones(K, bool)
         c = np.nonzero(nc > 0)[0]
@@ -120,11 +145,13 @@ class Stepper:
             return t, phi, fr, ok
         wn, wt = self.wrenches(q[c], held[c])
         n, sk, t0c = nc[c], stick[c], t[c]
+        gc = None if g is None else g[c]
         sl = ~sk
         if sl.any():
             i = np.nonzero(sl)[0]
             sr = np.where((np.arange(2) < n[i, None]), sref[c[i]], 0.0)
-            ph, slip, t[c[i]] = self.held_solution(wn[i], wt[i], n[i], sr, t0c[i])
+            ph, slip, t[c[i]] = self.held_solution(wn[i], wt[i], n[i], sr, t0c[i],
+                                                   None if gc is None else gc[i])
             held2 = n[i] == 2
             phi[c[i]] = ph
             fr[c[i]] = np.where((self.mu > 0) & (sr != 0), slip, 1.0)
@@ -135,7 +162,8 @@ class Stepper:
         one = sk & (n == 1)
         if one.any():
             i = np.nonzero(one)[0]
-            ph, ps, t[c[i]] = self.stick_solution(wn[i], wt[i], t0c[i])
+            ph, ps, t[c[i]] = self.stick_solution(wn[i], wt[i], t0c[i],
+                                                  None if gc is None else gc[i])
             phi[c[i], 0] = ph
             fr[c[i], 0] = self.mu * ph - np.abs(ps)
             ok[c[i]] = (ph > 0) & (fr[c[i], 0] > 0)
@@ -143,9 +171,9 @@ class Stepper:
         t[c[rest]] = 0.0
         return t, phi, fr, ok
 
-    def probe(self, q, held, nc, stick, sref):
+    def probe(self, q, held, nc, stick, sref, g=None):
         """Motion and the event columns at q under the held set and branch."""
-        t, phi, fr, ok = self.motion(q, held, nc, stick, sref)
+        t, phi, fr, ok = self.motion(q, held, nc, stick, sref, g)
         K, NC, P = len(q), self.NC, self.B
         ev = np.ones((K, self.E))
         g, lam = self.pr.gaps(q)
@@ -195,21 +223,22 @@ class Stepper:
             q[c2, 1] += np.where(okd, (-n1[:, 0] * g2 + n2[:, 0] * g1) / ds, 0.0)
         return q
 
-    def advance(self, q0, held, nc, stick, sref, s, F1):
+    def advance(self, q0, held, nc, stick, sref, s, F1, g=None):
         """Poses after time s (K,) from q0 with stage twists (K, 4, 3): exact for free
         rows (the nominal twist is constant there: ω0 = 0 keeps θ), CF4 (Celledoni,
         Marthinsen & Owren 2003) for contact rows."""
         with np.errstate(over="ignore", invalid="ignore"):   # unbounded φ past a branch's end
-            return self._advance(q0, held, nc, stick, sref, s, F1)
+            return self._advance(q0, held, nc, stick, sref, s, F1, g)
 
-    def _advance(self, q0, held, nc, stick, sref, s, F1):
+    def _advance(self, q0, held, nc, stick, sref, s, F1, g):
         S = s[:, None]
         F = np.repeat(F1[:, None], 4, 1)
         q1 = expo(q0, S * F1)
         c = np.nonzero(nc > 0)[0]
         if len(c):
             qc, Sc, f1 = q0[c], S[c], F1[c]
-            m = lambda qq: self.motion(qq, held[c], nc[c], stick[c], sref[c])[0]
+            gc = None if g is None else g[c]
+            m = lambda qq: self.motion(qq, held[c], nc[c], stick[c], sref[c], gc)[0]
             Q2 = expo(qc, 0.5 * Sc * f1)
             f2 = m(Q2)
             f3 = m(expo(qc, 0.5 * Sc * f2))
@@ -228,7 +257,7 @@ class Stepper:
         return (sp[:, 0] + 2 * sp[:, 1] + 2 * sp[:, 2] + sp[:, 3]) / 6.0
 
     # -- events -----------------------------------------------------------------
-    def locate(self, q0, held, nc, stick, sref, F1, ev0, h, trig, ev_h):
+    def locate(self, q0, held, nc, stick, sref, F1, ev0, h, trig, ev_h, g=None):
         """Root of G(s) = min over the triggered columns of ev(s) − level on (0, h]
         (Illinois regula falsi with bisection every eighth step).  Returns the last
         point before the crossing: s, raw pose, pose, stage twists, probe there, and the
@@ -259,8 +288,9 @@ class Stepper:
                 s = (lo[i] * Fhi[i] - hi[i] * Flo[i]) / (Fhi[i] - Flo[i])
             bis = (it % 8 == 7) | (Flo[i] <= 1e-12) | ~np.isfinite(s) | (s <= lo[i]) | (s >= hi[i])
             s = np.where(bis, 0.5 * (lo[i] + hi[i]), s)
-            raw, q, F = self.advance(q0[i], held[i], nc[i], stick[i], sref[i], s, F1[i])
-            ev = self.probe(q, held[i], nc[i], stick[i], sref[i])["ev"]
+            gi = None if g is None else g[i]
+            raw, q, F = self.advance(q0[i], held[i], nc[i], stick[i], sref[i], s, F1[i], gi)
+            ev = self.probe(q, held[i], nc[i], stick[i], sref[i], gi)["ev"]
             f = G(ev, i)
             up = f >= 0
             a, b = i[up], i[~up]
@@ -271,5 +301,5 @@ class Stepper:
             Flo[b[side[b] == -1]] *= 0.5
             side[a], side[b] = 1, -1
             best["s"][a], best["raw"][a], best["q"][a], best["F"][a] = s[up], raw[up], q[up], F[up]
-        pb = self.probe(best["q"], held, nc, stick, sref)
+        pb = self.probe(best["q"], held, nc, stick, sref, g)
         return best["s"], best["raw"], best["q"], best["F"], pb, col
