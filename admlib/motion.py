@@ -453,9 +453,7 @@ def _jam_mixed(A, wn, wt, rows, t0, mus):
                   np.where(f0, wn[:, 1], wn[:, 0])], -1)                       # (K, 3, 3)
     scale = np.maximum(np.linalg.norm(M, axis=(1, 2)) ** 3, 1e-300)
     full = rows & (np.abs(np.linalg.det(M)) > FULL_RANK * scale)
-    # M is the configuration's, not the candidate's: inverted once, applied to every A
-    Mi = np.linalg.inv(np.where(full[:, None, None], M, np.eye(3)))
-    x = np.einsum("kij,ckj->cki", Mi, -F)
+    x = np.einsum("kij,ckj->cki", np.linalg.inv(np.where(full[:, None, None], M, np.eye(3))), -F)
     ok = full & (x[..., 0] > 0) & (np.abs(x[..., 1]) < np.where(f0[:, 0], mus[0], mus[1])
                                    * x[..., 0]) & (x[..., 2] > 0)
     x, f0 = np.where(ok[..., None], x, 0.0), f0[:, 0]
@@ -478,8 +476,7 @@ def _jam(A, wn, wt, rows, t0, mus):
     WW = W @ np.swapaxes(W, 1, 2)
     full = rows & (np.abs(np.linalg.det(WW)) > FULL_RANK)
     WW = np.where(full[:, None, None], WW, np.eye(3))
-    # W·Wᵀ is the configuration's, not the candidate's: inverted once, applied to every A
-    y = np.einsum("kij,ckj->cki", np.linalg.inv(WW), -F)
+    y = np.einsum("kij,ckj->cki", np.linalg.inv(WW), -F)     # inverted once for every A
     xp = np.einsum("kai,cka->cki", W, y)                                      # (C, K, 4)
     E = np.zeros((K, 4, 4))                                                   # μφ ∓ ψ rows
     E[:, 0, 0] = E[:, 1, 0] = mus[0]
