@@ -41,7 +41,7 @@ from .tolerances import TIE
 __all__ = ["COMPILED", "jit", "select", "dot3", "Products", "wrench_images", "contact_products",
            "friction_sign", "denominator", "held_one", "held_ok", "normal_speed",
            "slide_one", "held_matrix", "cramer", "held_two", "slide_two", "contact_speeds",
-           "twist_one", "twist_forces", "held_solution", "single_loops", "double_loops",
+           "twist_one", "twist_forces", "own_rows", "held_solution", "single_loops", "double_loops",
            "margin_loops"]
 
 try:                                                  # pragma: no cover - import guard
@@ -235,6 +235,15 @@ def twist_forces(t0, An0, At0, An1, At1, p1, s1, p2, s2):
 # ----------------------------------------------------------------------------
 # The simulator's held-contact solve
 # ----------------------------------------------------------------------------
+def own_rows(g, K):
+    """The selector of each row's own admittance from products (C, K, ...) formed for a
+    stack of C: row k takes candidate g[k]; ``g`` None: candidate 0 for every row."""
+    if g is None:
+        return lambda x: x[0]
+    g, r = np.asarray(g, int), np.arange(K)
+    return lambda x: x[g, r]
+
+
 def held_solution(A, t0, mu, wn, wt, nc, sref, g=None):
     """Every contact held, continued through its sign changes, with the friction signs
     −``sref`` fixed (docs/theory.md §5): φ (K, 2), unbounded values as ±1e150, and the
@@ -256,14 +265,7 @@ def held_solution(A, t0, mu, wn, wt, nc, sref, g=None):
     A = np.asarray(A, float)
     P = contact_products(A[None] if A.ndim == 2 else A, wn, wt)
     K = len(wn)
-    if g is None:                       # one admittance (a stack of one, or (3, 3))
-        def own(x):
-            return x[0]
-    else:
-        g, r = np.asarray(g, int), np.arange(K)
-
-        def own(x):
-            return x[g, r]
+    own = own_rows(g, K)
     G, H = [[own(x) for x in row] for row in P.G], [[own(x) for x in row] for row in P.H]
     An, At = [own(x) for x in P.An], [own(x) for x in P.At]
     t0 = np.broadcast_to(np.asarray(t0, float), (K, 3))

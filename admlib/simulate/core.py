@@ -292,10 +292,7 @@ def simulate_many(task: Task, admittances, starts, *, frames=("tool",), mu: floa
         raise ValueError("simulate_many takes frames=, not nominal_frame")
     if kw:
         st = Settings(**{**st.__dict__, **kw})
-    frames = tuple(frames)
-    bad = [f for f in frames if f not in FRAMES]
-    if bad or not frames:
-        raise ValueError(f"frames must be of {', '.join(FRAMES)}, got {list(frames)}")
+    frames = tuple(frames)                    # checked by simulate_pairs
     admittances = list(admittances)
     if not admittances:
         raise ValueError("simulate_many needs at least one admittance")

@@ -203,7 +203,7 @@ def run_rollout_group(specs, As, sources, settings: dict | None = None) -> list:
     as :func:`run_rollout` gives it, to rounding; many small batches cost NumPy's
     per-call overhead many times): their cache documents, in order."""
     from .core import simulate_pairs
-    st = Settings(**{**(settings or {}), "nominal_frame": "tool"})
+    st = Settings(**(settings or {}))        # each pair carries its own frame
     task, q = specs[0].task(), spec_starts(specs[0])
     res = simulate_pairs(task, [(np.array(A, float), s.frame) for s, A in zip(specs, As)], q,
                          settings=st)
@@ -352,13 +352,15 @@ def _collect(executor, todo, adm, st, data_dir, counts, bar, log, t0):
         finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
         for f in finished:
             G = pending.pop(f)
+            written = 0
             try:
                 docs = f.result()
                 for s, doc in zip(G, docs if isinstance(docs, list) else [docs]):
                     write_doc(doc, rollout_path(s, data_dir))
+                    written += 1
                     counts["done"] += 1
             except Exception as exc:           # recorded; the others go on
-                counts["failed"] += len(G) - sum(rollout_path(s, data_dir).exists() for s in G)
+                counts["failed"] += len(G) - written
                 log(f"failed: {', '.join(s.label() for s in G)}: {type(exc).__name__}: {exc}")
             n = counts["done"] + counts["failed"]
             if bar is not None:

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import Task, tip_world
-from ..mechanics import contact_products, cramer, held_solution, twist_forces
+from ..mechanics import contact_products, cramer, held_solution, own_rows, twist_forces
 from ..motion import contact_wrenches
 from ..screws import NOMINAL_FRAMES, nominal_twist
 from ..tolerances import TOUCH      # a pair touches when |g| ≤ TOUCH with its foot on the edge
@@ -114,14 +114,7 @@ class Stepper:
         """One sticking contact (slot 0): normal force φ and friction ψ (K,) with
         w_n·t = w_t·t = 0, continued through sign changes (singular → φ = −large)."""
         P = contact_products(self.As, wn[:, :1], wt[:, :1])       # admlib.mechanics
-        if g is None:
-            def own(x):
-                return x[0]
-        else:
-            r = np.arange(len(wn))
-
-            def own(x):
-                return x[g, r]
+        own = own_rows(g, len(wn))
         n0, d0 = (wn[:, 0] * t0).sum(1), (wt[:, 0] * t0).sum(1)
         det, u1, u2 = cramer(own(P.G[0][0]), own(P.H[0][0]), own(P.Tn[0][0]), own(P.Tt[0][0]), n0, d0)
         ok = np.abs(det) > 1e-300
