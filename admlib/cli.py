@@ -99,12 +99,13 @@ def cmd_optimize_insertion(a, task) -> int:
     """``optimize --objective insertion``: the path-closed design of
     :mod:`admlib.insertion_run`, its record to ``--out`` (written whole, or not at all)
     and/or stdout, and a summary on stderr."""
-    from .insertion_run import check_insertion_record, design_insertion, frames_arg, summary
+    from .insertion_run import (check_insertion_record, design_insertion, frames_arg, ladder_arg,
+                                summary)
     from .records import dumps, write_text_atomic
     rec = design_insertion(task, frames=frames_arg(a.frames), force_max=a.force_max,
                            train_starts=a.train_starts, rounds=a.rounds,
                            validate_n=a.validate, mujoco=a.mujoco, seed=a.seed,
-                           minimise=a.minimise,
+                           minimise=a.minimise, rcc_ladder=ladder_arg(a.rcc_ladder),
                            log=lambda m: print(m, file=sys.stderr, flush=True))
     check_insertion_record(rec)
     text = dumps(rec)
@@ -286,6 +287,7 @@ def cmd_evaluate(a) -> int:
 
 def add_commands(sub):
     """Register task, states, optimize, evaluate and design."""
+    from .insertion_run import RCC_LADDER_DEFAULT
     t = sub.add_parser("task", help=COMMANDS["task"][1])
     add_task_arguments(t)
     t.set_defaults(fn=cmd_task)
@@ -316,6 +318,9 @@ def add_commands(sub):
     ins.add_argument("--minimise", choices=("time", "vm"), default="time",
                      help="what picks among the closed candidates: the median time from the "
                           "first contact over the training paths (time) or the worst Vm (vm)")
+    ins.add_argument("--rcc-ladder", default=",".join(f"{x:g}" for x in RCC_LADDER_DEFAULT),
+                     help="RCC ratios K_θ/(K_x·W²) climbed when no candidate assembles every "
+                          "training start (comma-separated, or none; docs/theory.md §17.9)")
     o.add_argument("--no-two-point", action="store_true", help="omit two-point constraints")
     o.add_argument("--seed", type=int, default=1)
     o.add_argument("--generations", type=int, default=None, help=argparse.SUPPRESS)

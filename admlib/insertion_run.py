@@ -101,6 +101,27 @@ def seed_admittances(task: Task, data_dir=DATA_DIR, kinds=SEED_KINDS) -> tuple[l
     return names, mats, notes
 
 
+RCC_LADDER_DEFAULT = (300.0, 1000.0, 3000.0)   # = admlib.selection.closure.RCC_LADDER (a test checks)
+
+
+def ladder_arg(value) -> tuple:
+    """The ratios of a ``--rcc-ladder R1,R2,...|none`` option; bad values are an
+    :class:`admlib.errors.AdmlibError` naming them."""
+    from .errors import AdmlibError
+    if not isinstance(value, str):
+        return tuple(float(x) for x in value)
+    if value.strip().lower() == "none":
+        return ()
+    try:
+        out = tuple(float(x) for x in value.split(","))
+    except ValueError:
+        out = ()
+    if not out or any(not (np.isfinite(x) and x > 0) for x in out):
+        raise AdmlibError(f"--rcc-ladder must be 'none' or positive ratios separated by "
+                          f"commas, got {value!r}")
+    return out
+
+
 def frames_arg(value: str) -> tuple:
     """The frames of a ``--frames tool|world|both`` option."""
     return ("tool", "world") if value == "both" else (value,)
@@ -147,14 +168,17 @@ def _checks(task, A, frames, force_max, validate_n, mujoco, seed, timings, log):
 def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float | None = None,
                      train_starts: int = 200, rounds: int = 4, validate_n: int = 3000,
                      mujoco: int = 0, seed: int = 1, select_kw: dict | None = None,
-                     seed_kinds=SEED_KINDS, minimise: str = "time", data_dir=DATA_DIR,
-                     log=lambda m: None) -> dict:
+                     seed_kinds=SEED_KINDS, minimise: str = "time", rcc_ladder=None,
+                     data_dir=DATA_DIR, log=lambda m: None) -> dict:
     """The insertion design of the module doc, as its record (a dict).  ``seed_kinds``:
     the known admittances that seed the search and are judged beside its rounds;
-    ``minimise``: what picks among the closed candidates (:data:`MINIMISED`)."""
+    ``minimise``: what picks among the closed candidates (:data:`MINIMISED`);
+    ``rcc_ladder``: the RCC ladder's ratios (default
+    :data:`admlib.selection.closure.RCC_LADDER`; empty: none), climbed only when no
+    candidate is closed and every one fails a training path."""
     from . import __version__
     from .errors import AdmlibError
-    from .selection.closure import close_over_paths, failure_upper_bound
+    from .selection.closure import RCC_LADDER, close_over_paths, failure_upper_bound
     from .simulate.core import SIM_VERSION
     from .uniqueness import FRAMES
     frames = tuple(frames)
@@ -168,6 +192,9 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
             raise AdmlibError(f"{name} must be an integer ≥ {lo}, got {v}")
     if minimise not in MINIMISED:
         raise AdmlibError(f"--minimise must be one of {', '.join(MINIMISED)}, got {minimise!r}")
+    ladder = RCC_LADDER if rcc_ladder is None else tuple(float(x) for x in rcc_ladder)
+    if any(not (np.isfinite(x) and x > 0) for x in ladder):
+        raise AdmlibError(f"--rcc-ladder ratios must be positive numbers, got {list(ladder)}")
     wall = time.perf_counter()
     bad = [k for k in seed_kinds if k not in SEED_KINDS]
     if bad:
@@ -176,7 +203,7 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
     log(f"seeds: {', '.join(names) or 'none'}")
     c = close_over_paths(task, frames=frames, phi_max=force_max, train_starts=train_starts,
                          seed=seed, rounds=rounds, extra_seeds=np.array(seeds) if seeds else None,
-                         select_kw=select_kw, minimise=minimise, log=log)
+                         select_kw=select_kw, minimise=minimise, ladder=ladder, log=log)
     label = {f"seed {i}": n for i, n in enumerate(names)}
     cands = [{**x, "source": label.get(x["source"], x["source"]),
               "admittance": _scaled(x["admittance"]),
@@ -210,7 +237,7 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
         "mujoco": mj,
         "settings": {"train_starts": train_starts, "rounds": rounds, "seed": seed,
                      "validate": validate_n, "mujoco": mujoco, "seed_kinds": list(seed_kinds),
-                     "minimise": minimise,
+                     "minimise": minimise, "rcc_ladder": list(ladder),
                      "select": dict(select_kw or {})},
         "provenance": {"admlib": __version__, "simulator_version": SIM_VERSION,
                        "timings_s": timings},
@@ -303,9 +330,10 @@ def cmd_insertion_runs(a) -> int:
         raise AdmlibError(f"--workers must be ≥ 1, got {a.workers}")
     frames = frames_arg(a.frames)
     kw = dict(force_max=a.force_max, train_starts=a.train_starts, rounds=a.rounds,
-              validate_n=a.validate, mujoco=a.mujoco, seed=a.seed, minimise=a.minimise)
+              validate_n=a.validate, mujoco=a.mujoco, seed=a.seed, minimise=a.minimise,
+              rcc_ladder=ladder_arg(a.rcc_ladder))
     keyed = {"train_starts": a.train_starts, "rounds": a.rounds, "seed": a.seed,
-             "minimise": a.minimise,
+             "minimise": a.minimise, "rcc_ladder": list(ladder_arg(a.rcc_ladder)),
              "validate": a.validate, "mujoco": a.mujoco, "select": {},
              "seed_kinds": list(SEED_KINDS), "force_max": a.force_max, "frames": list(frames)}
     jobs, cached = [], 0
@@ -344,7 +372,7 @@ def add_commands(sub):
     r.add_argument("--mu", default=",".join(f"{x:g}" for x in SET_MU))
     r.add_argument("--frames", choices=("tool", "world", "both"), default="both")
     r.add_argument("--force-max", type=float, default=None)
-    r.add_argument("--train-starts", type=int, default=100)
+    r.add_argument("--train-starts", type=int, default=300)
     r.add_argument("--rounds", type=int, default=3)
     r.add_argument("--validate", type=int, default=3000)
     r.add_argument("--mujoco", type=int, default=200)
@@ -352,6 +380,9 @@ def add_commands(sub):
     r.add_argument("--minimise", choices=tuple(MINIMISED), default="time",
                    help="what picks among the closed candidates: the median time from the "
                         "first contact (time) or the worst Vm (vm)")
+    r.add_argument("--rcc-ladder", default=",".join(f"{x:g}" for x in RCC_LADDER_DEFAULT),
+                   help="RCC ratios K_θ/(K_x·W²) climbed when no candidate assembles every "
+                        "training start (comma-separated, or none; docs/theory.md §17.9)")
     r.add_argument("--workers", type=int, default=2, help="local worker processes")
     r.add_argument("--recompute", action="store_true", help="recompute current records too")
     r.add_argument("--data-dir", default=str(DATA_DIR))

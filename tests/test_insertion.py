@@ -486,3 +486,34 @@ def test_assembled_extremals_are_no_constraint_of_the_insertion_design():
     cut = unassembled(task, an.constraint)
     assert len(cut) == len(an.constraint) - int(np.sum(an.constraint.q[:, 1] <= task.y_assembled))
     assert evaluate_insertion(p, InsertionProblem(task, cut, an.velocity, ("tool", "world"))).feasible[0]
+
+
+def test_the_rcc_ladder_climbs_until_a_rung_assembles_every_training_start():
+    """Step 6 of admlib.selection.closure: rect AR 6 μ 0.7, the three training starts
+    (of 300, seed 1) that rcc-tuned's RCC (ratio 300, centre 1.25 L deep) jams in the
+    tool frame.  The rung at ratio 1 assembles them under no depth, so the climb goes on;
+    the rung at 300 has a depth that assembles all three in both frames, so it stops
+    there.  Each candidate is judged on its own paths, as the closure's rounds are."""
+    from admlib.selection.closure import TRAIN_STREAM, _rcc_ladder, _starts
+    from admlib.selection.insertion import InsertionProblem
+    from admlib.simulate import simulate
+    from admlib.simulate.admittances import TUNE_DEPTHS, rcc_admittance
+    task = rect_task(6, 0.7)
+    train = _starts(task, 300, 1, TRAIN_STREAM)[[25, 108, 140]]
+    tuned = simulate(task, rcc_admittance(task, angular=1 / 300, depth=1.25 * task.length), train)
+    assert np.all(tuned.outcome != 0), tuned.outcomes()
+    an = analyse(task)
+    ext = InsertionProblem(task, unassembled(task, an.constraint), an.velocity, ("tool", "world"))
+    grid = unassembled(task, an.constraint)
+    log = []
+    out = _rcc_ladder(task, ext, grid, train, ("tool", "world"), 20000, (1.0, 300.0, 3000.0),
+                      log.append)
+    assert len(out) == 2 * len(TUNE_DEPTHS) and len(log) == 2, log
+    first, second = out[:len(TUNE_DEPTHS)], out[len(TUNE_DEPTHS):]
+    assert all(sum(c["failures"].values()) for c in first)
+    assert any(not sum(c["failures"].values()) for c in second)
+    assert [c["source"] for c in second] == [f"rcc ladder (ratio 300, depth {d:g} L)"
+                                             for d in TUNE_DEPTHS]
+    for c in out:
+        assert c["closed"] == (c["certified"] and c["violating"] == 0
+                               and not any(c["failures"].values())), c

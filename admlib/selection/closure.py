@@ -25,6 +25,16 @@ loop:
    training failures, then the least worst Vm.  The rounds' searches minimise the worst
    Vm; the time criterion picks among the candidates, it is not searched over A
    (docs/theory.md §17.9 measures why Vm alone does not track the time).
+6. if no candidate is closed and every one fails some training path, climb the RCC
+   ladder (:data:`RCC_LADDER`): remote centre compliances stiffer in rotation than
+   ``rcc-tuned``'s grid reaches, ρ = K_θ/(K_x·W²) at each rung and the compliance
+   centre at each of :data:`admlib.simulate.admittances.TUNE_DEPTHS`, every rung's
+   admittances simulated from the same training starts in every frame (one batch) and
+   judged as the rounds are; the climb stops at the first rung where one fails no
+   training path.  This is a search that simulates, for tasks whose paths reach
+   configurations no certificate covers (rect μ 0.7, docs/theory.md §17.9): it finds an
+   A that assembles the training starts, never a certificate, so it cannot make the
+   status ``closed``.
 
 Then :func:`validate` simulates fresh starts (another seed stream) and reports the
 success count with the exact (Clopper–Pearson) 95 % upper bound on the failure rate:
@@ -53,13 +63,16 @@ from ..uniqueness import FRAMES, wedged
 from .insertion import (InsertionProblem, InsertionSelection, U_MIN, evaluate_insertion,
                         select_insertion, unassembled, worst_rows)
 
-__all__ = ["MINIMISE", "TIME_TIE", "pick", "Closure", "Validation", "close_over_paths", "visited_configs", "validate",
+__all__ = ["MINIMISE", "TIME_TIE", "RCC_LADDER", "pick", "Closure", "Validation", "close_over_paths", "visited_configs", "validate",
            "validation_starts",
            "failure_upper_bound", "TRAIN_STREAM", "VALIDATION_STREAM"]
 
 MINIMISE = ("time", "vm")   # what picks among the closed candidates (close_over_paths)
 TIME_TIE = 0.01             # W of travel: median training times this close are a tie
 TRAIN_STREAM, VALIDATION_STREAM = 17_001, 17_002     # seed streams apart from chapter 8's
+# ρ = K_θ/(K_x·W²) of the RCC ladder's rungs (step 6 of the module doc): from the top of
+# rcc-tuned's grid (admlib.simulate.admittances.TUNE_RATIOS) up, by about √10 a rung
+RCC_LADDER = (300.0, 1000.0, 3000.0)
 
 
 def failure_upper_bound(failures: int, n: int, level: float = 0.95) -> float:
@@ -178,6 +191,29 @@ def _judge_seeds(task, ext, grid, known, train, frames, max_steps) -> list:
     return out
 
 
+def _rcc_ladder(task, ext, grid, train, frames, max_steps, ratios, log) -> list:
+    """Step 6 of the module doc: the rungs' RCCs judged on their own training paths, up
+    to the first rung where one fails no training path."""
+    from ..simulate.admittances import TUNE_DEPTHS, rcc_admittance
+    out = []
+    for rho in ratios:
+        As = [rcc_admittance(task, angular=1.0 / rho, depth=d * task.length) for d in TUNE_DEPTHS]
+        rung = []
+        for d, A, res in zip(TUNE_DEPTHS, As, _simulate_all(task, As, train, frames, True, max_steps)):
+            rep = _own_paths(task, ext, grid, params_from_admittance(A), res)
+            rung.append({"source": f"rcc ladder (ratio {rho:g}, depth {d:g} L)",
+                         "admittance": np.asarray(A).tolist(),
+                         **{k: rep[k] for k in ("closed", "certified", "failures", "vm_worst",
+                                                "tfc_median")},
+                         "violating": int(len(rep["bad"]))})
+        out += rung
+        log(f"RCC ladder, ratio {rho:g}: training failures "
+            + ", ".join(f"{c['source'].split(', ')[1][:-1]} {c['failures']}" for c in rung))
+        if any(not sum(c["failures"].values()) for c in rung):
+            break
+    return out
+
+
 def pick(cands: list, minimise: str = "time") -> dict:
     """The candidate the design keeps: of the closed ones, the least median training time
     (``time``; times within :data:`TIME_TIE` are a tie, broken by the worst Vm) or the
@@ -201,13 +237,13 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
                      u_min: float = U_MIN, train_starts: int = 200, seed: int = 1,
                      rounds: int = 4, add: int = 64, max_steps: int = 20000,
                      keep: str = "all", extra_seeds=None, select_kw: dict | None = None,
-                     minimise: str = "time", log=lambda m: None) -> Closure:
+                     minimise: str = "time", ladder=RCC_LADDER, log=lambda m: None) -> Closure:
     """The loop of the module doc.  ``keep``: ``all`` accumulates the added configurations
     over the rounds; ``current`` keeps only those the last A's paths visited (an active
     set: a pose an earlier A reached and the last one does not is dropped).
     ``extra_seeds``: admittances (m, 3, 3) that start every round's search (with the last
     round's A); ``select_kw``: passed to :func:`select_insertion` (``size``, ``maxiter``,
-    ``rounds``, ``grid``)."""
+    ``rounds``, ``grid``); ``ladder``: the RCC ladder's ratios (step 6; empty: none)."""
     if keep not in ("all", "current"):
         raise ValueError(f"keep must be 'all' or 'current', got {keep!r}")
     if minimise not in MINIMISE:
@@ -259,6 +295,11 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         for r in out]
     cands += _judge_seeds(task, ext, kw["grid"], known, train, frames, max_steps)
     timings["seeds"] = time.perf_counter() - t
+    if (len(ladder) and not any(c["closed"] for c in cands)
+            and all(sum(c["failures"].values()) for c in cands)):
+        t = time.perf_counter()
+        cands += _rcc_ladder(task, ext, kw["grid"], train, frames, max_steps, ladder, log)
+        timings["ladder"] = time.perf_counter() - t
     best = pick(cands, minimise)
     closed = [c for c in cands if c["closed"]]
     if closed:
