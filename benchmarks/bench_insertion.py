@@ -4,13 +4,20 @@ velocity optimum of the run record, the least margins on the certification grid,
 the time of each phase (states, seeds, search, grid check).
 
     PYTHONPATH=$PWD python benchmarks/bench_insertion.py [--phi-max 5] [--ar 6 2]
-    PYTHONPATH=$PWD python benchmarks/bench_insertion.py --design [--ar 6] [--mu 0.3 0.7]
+    PYTHONPATH=$PWD python benchmarks/bench_insertion.py --design [--ar 6] [--mu 0.3 0.7] [--train-starts 100]
+    PYTHONPATH=$PWD python benchmarks/bench_insertion.py --ladder --ar 6 12 --mu 0.7
 
 ``--design``: the whole design of ``insertion-runs`` (admlib.insertion_run.design_insertion,
-its settings: 100 training starts, 3 rounds, 3,000 validation and 200 MuJoCo starts per
-frame) on one core, the time of each phase: the selection proper (states, the searches,
+its settings: ``--train-starts`` (100 by default; ``insertion-runs`` uses 300), 3 rounds,
+3,000 validation and 200 MuJoCo starts per frame) on one core, the time of each phase: the selection proper (states, the searches,
 the training rollouts, the visited configurations, the seeds judged on their own paths)
 and then the validation and the MuJoCo check.
+
+``--ladder``: the RCC ladder's evidence (docs/theory.md §17.9): remote centre compliances
+at ``--ratios`` × ``--depths`` (in peg lengths below the top-centre) simulated from the
+closure's training starts (``--train-starts``, seed stream of
+:data:`admlib.selection.closure.TRAIN_STREAM`) in both frames, in one batch: training
+failures, median time from the first contact and peak φ per frame.
 
 Prints figures only; nothing is asserted.  One core: run it under ``nice``.
 """
@@ -55,9 +62,16 @@ def main(argv=None):
     ap.add_argument("--phi-max", type=float, default=None)
     ap.add_argument("--frames", nargs="+", default=["tool", "world", "tool+world"])
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--train-starts", type=int, default=None,
+                    help="training starts (default 100 with --design, 300 with --ladder)")
+    ap.add_argument("--ladder", action="store_true", help="RCC ratios × depths on the training starts")
+    ap.add_argument("--ratios", type=float, nargs="+", default=[300.0, 1000.0, 3000.0, 10000.0])
+    ap.add_argument("--depths", type=float, nargs="+", default=[0.5, 1.0])
     a = ap.parse_args(argv)
     if a.design:
         return design(a)
+    if a.ladder:
+        return ladder(a)
     a.mu = a.mu[0]
     for ar in a.ar:
         vel, fri = _record("velocity", ar, a.mu), _record("friction", ar, a.mu)
@@ -96,7 +110,8 @@ def design(a):
         for mu in a.mu:
             task = make_task("rect", ar, mu)
             t = time.perf_counter()
-            rec = design_insertion(task, force_max=a.phi_max, train_starts=100, rounds=3,
+            rec = design_insertion(task, force_max=a.phi_max, train_starts=a.train_starts or 100,
+                                   rounds=3,
                                    validate_n=3000, mujoco=200, seed=a.seed)
             wall = time.perf_counter() - t
             tm = rec["provenance"]["timings_s"]
@@ -105,6 +120,32 @@ def design(a):
                   f"selection {sel:.1f} s (" + ", ".join(f"{k} {tm[k]:.1f}" for k in sel_phases)
                   + f"), validation {tm['validate']:.1f} s, MuJoCo {tm['mujoco']:.1f} s; "
                   f"whole design {wall:.1f} s", flush=True)
+
+
+def ladder(a):
+    from admlib.geometry import make_task
+    from admlib.selection.closure import TRAIN_STREAM, _starts
+    from admlib.simulate import simulate_many
+    from admlib.simulate.admittances import rcc_admittance
+    n = a.train_starts or 300
+    for ar in a.ar:
+        for mu in a.mu:
+            task = make_task("rect", ar, mu)
+            train = _starts(task, n, a.seed, TRAIN_STREAM)
+            grid = [(r, d) for r in a.ratios for d in a.depths]
+            As = [rcc_admittance(task, angular=1.0 / r, depth=d * task.length) for r, d in grid]
+            t = time.perf_counter()
+            res = simulate_many(task, As, train, frames=("tool", "world"), record=False)
+            print(f"rect AR {ar:g} μ {mu:g}: {len(As)} RCCs × {n} training starts × 2 frames in "
+                  f"{time.perf_counter() - t:.0f} s", flush=True)
+            for (r, d), by in zip(grid, res):
+                cells = []
+                for f, x in by.items():
+                    tfc = x.time_from_contact[np.isfinite(x.time_from_contact)]
+                    med = f"{np.median(tfc):.2f}" if len(tfc) else "—"
+                    cells.append(f"{f} {int(np.sum(np.asarray(x.outcome) != 0))} failed, median "
+                                 f"{med} W, peak φ {np.max(x.phi_max):.3g}")
+                print(f"  ratio {r:g}, depth {d:g} L: " + "; ".join(cells), flush=True)
 
 
 if __name__ == "__main__":

@@ -32,9 +32,10 @@ loop:
    admittances simulated from the same training starts in every frame (one batch) and
    judged as the rounds are; the climb stops at the first rung where one fails no
    training path.  This is a search that simulates, for tasks whose paths reach
-   configurations no certificate covers (rect μ 0.7, docs/theory.md §17.9): it finds an
-   A that assembles the training starts, never a certificate, so it cannot make the
-   status ``closed``.
+   configurations the loop's searches cannot meet (rect μ 0.7, docs/theory.md §17.9).
+   The ladder itself certifies nothing: its candidates are judged as every other, and
+   one is ``closed`` only when it passes the same test (certified, no training failure,
+   no visited configuration violating a margin).
 
 Then :func:`validate` simulates fresh starts (another seed stream) and reports the
 success count with the exact (Clopper–Pearson) 95 % upper bound on the failure rate:
