@@ -81,6 +81,8 @@ def test_the_validation_is_what_a_rerun_of_its_admittance_gives(small_record):
     (["--force-max", "-1"], "--force-max must be a positive number, got -1.0"),
     (["--train-starts", "0"], "--train-starts must be an integer ≥ 1, got 0"),
     (["--validate", "-5"], "--validate must be an integer ≥ 0, got -5"),
+    (["--rcc-ladder", "300,-1"], "--rcc-ladder must be 'none' or positive ratios separated by "
+                                 "commas, got '300,-1'"),
 ])
 def test_bad_insertion_options_are_one_line_and_write_nothing(tmp_path, args, words):
     out = tmp_path / "rec.json"
@@ -115,3 +117,15 @@ def test_insertion_runs_keeps_a_current_record_and_refuses_a_bad_shape(small_rec
                        text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.strip() == "error: --shape must be of rect, tri, stake, got 'hex'"
     assert p.read_text() == dumps(rec)
+
+
+def test_the_rcc_ladder_option_and_its_default(small_record):
+    """``--rcc-ladder`` parses to the ratios (``none``: no ladder), and the commands'
+    default is the closure's :data:`RCC_LADDER`, which the record's settings carry."""
+    from admlib.insertion_run import RCC_LADDER_DEFAULT, ladder_arg
+    from admlib.selection.closure import RCC_LADDER
+    assert RCC_LADDER_DEFAULT == RCC_LADDER
+    assert small_record[1]["settings"]["rcc_ladder"] == list(RCC_LADDER)
+    assert ladder_arg("300,1e3") == (300.0, 1000.0) and ladder_arg("none") == ()
+    with pytest.raises(Exception, match="got 'x'"):
+        ladder_arg("x")
