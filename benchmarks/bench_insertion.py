@@ -6,6 +6,7 @@ the time of each phase (states, seeds, search, grid check).
     PYTHONPATH=$PWD python benchmarks/bench_insertion.py [--phi-max 5] [--ar 6 2]
     PYTHONPATH=$PWD python benchmarks/bench_insertion.py --design [--ar 6] [--mu 0.3 0.7] [--train-starts 100]
     PYTHONPATH=$PWD python benchmarks/bench_insertion.py --ladder --ar 6 12 --mu 0.7
+    PYTHONPATH=$PWD python benchmarks/bench_insertion.py --ladder --judge --ar 2 --mu 0.7 --ratios 300 1000
 
 ``--design``: the whole design of ``insertion-runs`` (admlib.insertion_run.design_insertion,
 its settings: ``--train-starts`` (100 by default; ``insertion-runs`` uses 300), 3 rounds,
@@ -17,7 +18,9 @@ and then the validation and the MuJoCo check.
 at ``--ratios`` × ``--depths`` (in peg lengths below the top-centre) simulated from the
 closure's training starts (``--train-starts``, seed stream of
 :data:`admlib.selection.closure.TRAIN_STREAM`) in both frames, in one batch: training
-failures, median time from the first contact and peak φ per frame.
+failures, median time from the first contact and peak φ per frame.  With ``--judge``,
+each ratio is one rung of the closure's ladder (its four depths) judged as the closure
+judges a candidate: certified, the visited configurations violating a margin, closed.
 
 Prints figures only; nothing is asserted.  One core: run it under ``nice``.
 """
@@ -67,6 +70,7 @@ def main(argv=None):
     ap.add_argument("--ladder", action="store_true", help="RCC ratios × depths on the training starts")
     ap.add_argument("--ratios", type=float, nargs="+", default=[300.0, 1000.0, 3000.0, 10000.0])
     ap.add_argument("--depths", type=float, nargs="+", default=[0.5, 1.0])
+    ap.add_argument("--judge", action="store_true", help="judge each ratio as a ladder rung")
     a = ap.parse_args(argv)
     if a.design:
         return design(a)
@@ -128,6 +132,8 @@ def ladder(a):
     from admlib.simulate import simulate_many
     from admlib.simulate.admittances import rcc_admittance
     n = a.train_starts or 300
+    if a.judge:
+        return judge_rungs(a, n)
     for ar in a.ar:
         for mu in a.mu:
             task = make_task("rect", ar, mu)
@@ -146,6 +152,30 @@ def ladder(a):
                     cells.append(f"{f} {int(np.sum(np.asarray(x.outcome) != 0))} failed, median "
                                  f"{med} W, peak φ {np.max(x.phi_max):.3g}")
                 print(f"  ratio {r:g}, depth {d:g} L: " + "; ".join(cells), flush=True)
+
+
+def judge_rungs(a, n):
+    from admlib.geometry import make_task
+    from admlib.selection.closure import TRAIN_STREAM, _rcc_ladder, _starts
+    from admlib.selection.insertion import unassembled
+    frames = ("tool", "world")
+    for ar in a.ar:
+        for mu in a.mu:
+            task = make_task("rect", ar, mu)
+            an = analyse(task)
+            ext = InsertionProblem(task, unassembled(task, an.constraint), an.velocity, frames)
+            grid = unassembled(task, certification_grid(task, an.states))
+            train = _starts(task, n, a.seed, TRAIN_STREAM)
+            print(f"rect AR {ar:g} μ {mu:g}, {n} training starts per frame:", flush=True)
+            for r in a.ratios:
+                t = time.perf_counter()
+                rung = _rcc_ladder(task, ext, grid, train, frames, 20000, (r,), lambda m: None)
+                print(f"  rung {r:g} ({time.perf_counter() - t:.0f} s)", flush=True)
+                for c in rung:
+                    print(f"    {c['source']}: certified {c['certified']}, failures {c['failures']}, "
+                          f"violating {c['violating']}, closed {c['closed']}, worst Vm "
+                          f"{c['vm_worst']:.3f}, median training time {c['tfc_median']:.2f} W",
+                          flush=True)
 
 
 if __name__ == "__main__":
