@@ -109,7 +109,7 @@ def main(argv=None):
 def design(a):
     from admlib.geometry import make_task
     from admlib.insertion_run import design_insertion
-    sel_phases = ("states", "select", "simulate", "visited", "seeds")
+    sel_phases = ("states", "select", "simulate", "visited", "seeds", "ladder")
     for ar in a.ar:
         for mu in a.mu:
             task = make_task("rect", ar, mu)
@@ -119,9 +119,9 @@ def design(a):
                                    validate_n=3000, mujoco=200, seed=a.seed)
             wall = time.perf_counter() - t
             tm = rec["provenance"]["timings_s"]
-            sel = sum(tm[k] for k in sel_phases)
+            sel = sum(tm.get(k, 0.0) for k in sel_phases)
             print(f"rect AR {ar:g} μ {mu:g}: {rec['status']}, chosen {rec['result']['chosen']}; "
-                  f"selection {sel:.1f} s (" + ", ".join(f"{k} {tm[k]:.1f}" for k in sel_phases)
+                  f"selection {sel:.1f} s (" + ", ".join(f"{k} {tm.get(k, 0.0):.1f}" for k in sel_phases)
                   + f"), validation {tm['validate']:.1f} s, MuJoCo {tm['mujoco']:.1f} s; "
                   f"whole design {wall:.1f} s", flush=True)
 
