@@ -119,6 +119,8 @@ def ladder_arg(value) -> tuple:
     if not out or any(not (np.isfinite(x) and x > 0) for x in out):
         raise AdmlibError(f"--rcc-ladder must be 'none' or positive ratios separated by "
                           f"commas, got {value!r}")
+    if any(b <= a for a, b in zip(out, out[1:])):
+        raise AdmlibError(f"--rcc-ladder ratios must increase (the ladder climbs), got {value!r}")
     return out
 
 
@@ -192,9 +194,9 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
             raise AdmlibError(f"{name} must be an integer ≥ {lo}, got {v}")
     if minimise not in MINIMISED:
         raise AdmlibError(f"--minimise must be one of {', '.join(MINIMISED)}, got {minimise!r}")
-    ladder = RCC_LADDER if rcc_ladder is None else tuple(float(x) for x in rcc_ladder)
-    if any(not (np.isfinite(x) and x > 0) for x in ladder):
-        raise AdmlibError(f"--rcc-ladder ratios must be positive numbers, got {list(ladder)}")
+    ladder = RCC_LADDER if rcc_ladder is None else (
+        ladder_arg(rcc_ladder) if isinstance(rcc_ladder, str)
+        else ladder_arg(",".join(repr(float(x)) for x in rcc_ladder)) if len(rcc_ladder) else ())
     wall = time.perf_counter()
     bad = [k for k in seed_kinds if k not in SEED_KINDS]
     if bad:

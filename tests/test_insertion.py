@@ -435,7 +435,7 @@ def test_the_closure_loop_adds_visited_configurations_the_extremals_missed():
     task = rect_task(6, 0.3)
     an = analyse(task)
     c = close_over_paths(task, frames=("tool",), train_starts=24, rounds=1, add=16,
-                         extra_seeds=[np.eye(3)],
+                         extra_seeds=[np.eye(3)], ladder=(),   # the ladder: its own test
                          select_kw=dict(size=8, maxiter=3, rounds=0, grid=an.constraint))
     r0 = c.rounds[0]
     assert r0["status"] == "optimal" and r0["violating"] > 0, r0

@@ -119,7 +119,7 @@ def test_insertion_runs_keeps_a_current_record_and_refuses_a_bad_shape(small_rec
     assert p.read_text() == dumps(rec)
 
 
-def test_the_rcc_ladder_option_and_its_default(small_record):
+def test_the_rcc_ladder_option_and_its_default(small_record, tmp_path):
     """``--rcc-ladder`` parses to the ratios (``none``: no ladder), and the commands'
     default is the closure's :data:`RCC_LADDER`, which the record's settings carry."""
     from admlib.insertion_run import RCC_LADDER_DEFAULT, ladder_arg
@@ -129,3 +129,13 @@ def test_the_rcc_ladder_option_and_its_default(small_record):
     assert ladder_arg("300,1e3") == (300.0, 1000.0) and ladder_arg("none") == ()
     with pytest.raises(Exception, match="got 'x'"):
         ladder_arg("x")
+    with pytest.raises(Exception, match="must increase"):
+        ladder_arg("3000,300")
+    # the ladder is part of the cache key: another ladder makes the record stale
+    from admlib.insertion_run import _current
+    task, rec = small_record
+    p = tmp_path / "rec.json"
+    p.write_text(dumps(rec))
+    keyed = {"rcc_ladder": list(RCC_LADDER), "train_starts": rec["settings"]["train_starts"]}
+    assert _current(p, task, keyed)
+    assert not _current(p, task, {**keyed, "rcc_ladder": [300.0]})

@@ -225,9 +225,21 @@ def records_markdown(d: Design) -> str:
 # ----------------------------------------------------------------------------
 # Time: the insertion A against the fastest alternative of ≥ 99 % success
 # ----------------------------------------------------------------------------
-def _candidate(rec, kind):
-    """The record's candidate judged for a seed kind (rcc-tuned: either frame's), or None."""
-    for c in rec["candidates"]:
+def _candidate(rec, kind, frame=None):
+    """The record's candidate judged for a seed kind, or None.  A kind tuned per frame
+    (rcc-tuned) is that frame's own rollout file's A, so ``frame`` picks
+    ``rcc-tuned (<frame>)``; without it, or without that candidate, either frame's.
+
+    >>> rec = {"candidates": [{"source": "rcc-tuned (tool)"}, {"source": "rcc-tuned (world)"}]}
+    >>> _candidate(rec, "rcc-tuned", "world")["source"], _candidate(rec, "rcc-tuned")["source"]
+    ('rcc-tuned (world)', 'rcc-tuned (tool)')
+    """
+    cands = rec["candidates"]
+    if frame is not None:
+        for c in cands:
+            if c["source"] == f"{kind} ({frame})":
+                return c
+    for c in cands:
         if c["source"] == kind or c["source"].startswith(kind + " ("):
             return c
     return None
@@ -262,7 +274,7 @@ def time_table(d: Design, engine: str = "quasistatic") -> list[dict]:
             delta = ins["tfc_median"] - fast[0] if fast else math.nan
             why = ""
             if fast and delta > TIME_TOL:
-                c = _candidate(rec, fast[1])
+                c = _candidate(rec, fast[1], f)
                 if c is None:
                     why = "the faster A was not a candidate of the design"
                 elif not c["closed"]:

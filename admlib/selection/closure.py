@@ -26,13 +26,15 @@ loop:
    Vm; the time criterion picks among the candidates, it is not searched over A
    (docs/theory.md §17.9 measures why Vm alone does not track the time).
 6. if no candidate is closed and every one fails some training path, climb the RCC
-   ladder (:data:`RCC_LADDER`): remote centre compliances stiffer in rotation than
-   ``rcc-tuned``'s grid reaches, ρ = K_θ/(K_x·W²) at each rung and the compliance
+   ladder (:data:`RCC_LADDER`): remote centre compliances from the top of
+   ``rcc-tuned``'s grid (ρ 300, there judged on 40 tuning starts in one frame) up,
+   ρ = K_θ/(K_x·W²) at each rung and the compliance
    centre at each of :data:`admlib.simulate.admittances.TUNE_DEPTHS`, every rung's
    admittances simulated from the same training starts in every frame (one batch) and
    judged as the rounds are; the climb stops at the first rung where one fails no
    training path.  This is a search that simulates, for tasks whose paths reach
-   configurations the loop's searches cannot meet (rect μ 0.7, docs/theory.md §17.9).
+   configurations the loop's searches cannot meet (rect AR 6 and 12 μ 0.7,
+   docs/theory.md §17.9).
    The ladder itself certifies nothing: its candidates are judged as every other, and
    one is ``closed`` only when it passes the same test (certified, no training failure,
    no visited configuration violating a margin).
@@ -120,8 +122,8 @@ class Closure:
     configuration its own paths visit violates a margin; ``open``: certified, but the
     rounds ran out or failures remain that no visited configuration explains;
     ``infeasible``: the last A is not certified on the extremals), the round log and the
-    configurations added (state, q, use).  ``candidates``: every round's A and every
-    known admittance judged on its own training paths; ``admittance``: the closed one
+    configurations added (state, q, use).  ``candidates``: every round's A, every
+    known admittance and every RCC of the ladder's rungs judged on its own training paths; ``admittance``: the closed one
     ``minimise`` picks (``chosen`` names it), else the one with the fewest training
     failures.  The search of a round may be infeasible on
     the configurations added from earlier rounds' paths while its own A is closed: the
