@@ -139,3 +139,7 @@ def test_the_rcc_ladder_option_and_its_default(small_record, tmp_path):
     keyed = {"rcc_ladder": list(RCC_LADDER), "train_starts": rec["settings"]["train_starts"]}
     assert _current(p, task, keyed)
     assert not _current(p, task, {**keyed, "rcc_ladder": [300.0]})
+    bad = json.loads(dumps(rec))
+    bad["settings"]["rcc_ladder"] = [-1.0]
+    with pytest.raises(RecordError):
+        check_insertion_record(bad)
