@@ -105,17 +105,19 @@ RCC_LADDER_DEFAULT = (300.0, 1000.0, 3000.0)   # = admlib.selection.closure.RCC_
 
 
 def ladder_arg(value) -> tuple:
-    """The ratios of a ``--rcc-ladder R1,R2,...|none`` option; bad values are an
-    :class:`admlib.errors.AdmlibError` naming them."""
+    """The ratios of a ``--rcc-ladder R1,R2,...|none`` option, or of a sequence of
+    numbers (empty: no ladder); bad values are an :class:`admlib.errors.AdmlibError`
+    naming them."""
     from .errors import AdmlibError
-    if not isinstance(value, str):
-        return tuple(float(x) for x in value)
-    if value.strip().lower() == "none":
+    text = isinstance(value, str)
+    if text and value.strip().lower() == "none":
         return ()
     try:
-        out = tuple(float(x) for x in value.split(","))
-    except ValueError:
-        out = ()
+        out = tuple(float(x) for x in (value.split(",") if text else value))
+    except (TypeError, ValueError):
+        out = None
+    if out == () and not text:
+        return ()
     if not out or any(not (np.isfinite(x) and x > 0) for x in out):
         raise AdmlibError(f"--rcc-ladder must be 'none' or positive ratios separated by "
                           f"commas, got {value!r}")
@@ -194,9 +196,7 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
             raise AdmlibError(f"{name} must be an integer ≥ {lo}, got {v}")
     if minimise not in MINIMISED:
         raise AdmlibError(f"--minimise must be one of {', '.join(MINIMISED)}, got {minimise!r}")
-    ladder = RCC_LADDER if rcc_ladder is None else (
-        ladder_arg(rcc_ladder) if isinstance(rcc_ladder, str)
-        else ladder_arg(",".join(repr(float(x)) for x in rcc_ladder)) if len(rcc_ladder) else ())
+    ladder = RCC_LADDER if rcc_ladder is None else ladder_arg(rcc_ladder)
     wall = time.perf_counter()
     bad = [k for k in seed_kinds if k not in SEED_KINDS]
     if bad:
@@ -335,7 +335,7 @@ def cmd_insertion_runs(a) -> int:
               validate_n=a.validate, mujoco=a.mujoco, seed=a.seed, minimise=a.minimise,
               rcc_ladder=ladder_arg(a.rcc_ladder))
     keyed = {"train_starts": a.train_starts, "rounds": a.rounds, "seed": a.seed,
-             "minimise": a.minimise, "rcc_ladder": list(ladder_arg(a.rcc_ladder)),
+             "minimise": a.minimise, "rcc_ladder": list(kw["rcc_ladder"]),
              "validate": a.validate, "mujoco": a.mujoco, "select": {},
              "seed_kinds": list(SEED_KINDS), "force_max": a.force_max, "frames": list(frames)}
     jobs, cached = [], 0

@@ -179,19 +179,26 @@ def _own_paths(task, ext: InsertionProblem, grid: ConfigSet, params, res) -> dic
             "closed": certified and not len(bad) and not any(fails.values())}
 
 
-def _judge_seeds(task, ext, grid, known, train, frames, max_steps) -> list:
-    """The known admittances judged on their own training paths, as the rounds are."""
+def _judge_all(task, ext, grid, sources, As, train, frames, max_steps) -> list:
+    """Admittances judged on their own training paths, as the rounds are, all simulated in
+    one batch: a candidate entry per A, named by ``sources``."""
     out = []
-    if not len(known):
+    if not len(As):
         return out
-    every = _simulate_all(task, list(known), train, frames, True, max_steps)
-    for i, (A, res) in enumerate(zip(known, every)):
+    every = _simulate_all(task, list(As), train, frames, True, max_steps)
+    for name, A, res in zip(sources, As, every):
         rep = _own_paths(task, ext, grid, params_from_admittance(A), res)
-        out.append({"source": f"seed {i}", "admittance": np.asarray(A).tolist(),
+        out.append({"source": name, "admittance": np.asarray(A).tolist(),
                     **{k: rep[k] for k in ("closed", "certified", "failures", "vm_worst",
                                            "tfc_median")},
                     "violating": int(len(rep["bad"]))})
     return out
+
+
+def _judge_seeds(task, ext, grid, known, train, frames, max_steps) -> list:
+    """The known admittances judged on their own training paths, as the rounds are."""
+    return _judge_all(task, ext, grid, [f"seed {i}" for i in range(len(known))], known, train,
+                      frames, max_steps)
 
 
 def _rcc_ladder(task, ext, grid, train, frames, max_steps, ratios, log) -> list:
@@ -201,17 +208,11 @@ def _rcc_ladder(task, ext, grid, train, frames, max_steps, ratios, log) -> list:
     out = []
     for rho in ratios:
         As = [rcc_admittance(task, angular=1.0 / rho, depth=d * task.length) for d in TUNE_DEPTHS]
-        rung = []
-        for d, A, res in zip(TUNE_DEPTHS, As, _simulate_all(task, As, train, frames, True, max_steps)):
-            rep = _own_paths(task, ext, grid, params_from_admittance(A), res)
-            rung.append({"source": f"rcc ladder (ratio {rho:g}, depth {d:g} L)",
-                         "admittance": np.asarray(A).tolist(),
-                         **{k: rep[k] for k in ("closed", "certified", "failures", "vm_worst",
-                                                "tfc_median")},
-                         "violating": int(len(rep["bad"]))})
+        rung = _judge_all(task, ext, grid, [f"rcc ladder (ratio {rho:g}, depth {d:g} L)"
+                                            for d in TUNE_DEPTHS], As, train, frames, max_steps)
         out += rung
         log(f"RCC ladder, ratio {rho:g}: training failures "
-            + ", ".join(f"{c['source'].split(', ')[1][:-1]} {c['failures']}" for c in rung))
+            + ", ".join(f"depth {d:g} L {c['failures']}" for d, c in zip(TUNE_DEPTHS, rung)))
         if any(not sum(c["failures"].values()) for c in rung):
             break
     return out
