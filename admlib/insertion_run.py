@@ -182,7 +182,7 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
     candidate is closed and every one fails a training path."""
     from . import __version__
     from .errors import AdmlibError
-    from .selection.closure import RCC_LADDER, close_over_paths, failure_upper_bound
+    from .selection.closure import RCC_LADDER, SCREEN, close_over_paths, failure_upper_bound
     from .simulate.core import SIM_VERSION
     from .uniqueness import FRAMES
     frames = tuple(frames)
@@ -239,7 +239,7 @@ def design_insertion(task: Task, *, frames=("tool", "world"), force_max: float |
         "mujoco": mj,
         "settings": {"train_starts": train_starts, "rounds": rounds, "seed": seed,
                      "validate": validate_n, "mujoco": mujoco, "seed_kinds": list(seed_kinds),
-                     "minimise": minimise, "rcc_ladder": list(ladder),
+                     "minimise": minimise, "rcc_ladder": list(ladder), "screen": SCREEN,
                      "select": dict(select_kw or {})},
         "provenance": {"admlib": __version__, "simulator_version": SIM_VERSION,
                        "timings_s": timings},
@@ -334,7 +334,8 @@ def cmd_insertion_runs(a) -> int:
     kw = dict(force_max=a.force_max, train_starts=a.train_starts, rounds=a.rounds,
               validate_n=a.validate, mujoco=a.mujoco, seed=a.seed, minimise=a.minimise,
               rcc_ladder=ladder_arg(a.rcc_ladder))
-    keyed = {"train_starts": a.train_starts, "rounds": a.rounds, "seed": a.seed,
+    from .selection.closure import SCREEN
+    keyed = {"train_starts": a.train_starts, "rounds": a.rounds, "seed": a.seed, "screen": SCREEN,
              "minimise": a.minimise, "rcc_ladder": list(kw["rcc_ladder"]),
              "validate": a.validate, "mujoco": a.mujoco, "select": {},
              "seed_kinds": list(SEED_KINDS), "force_max": a.force_max, "frames": list(frames)}

@@ -372,11 +372,18 @@ def resolve_coulomb(A, wn, wt, nc, t0, mu) -> CoulombMotion:
     cands = [(np.zeros(shape, bool), MODE_FAIL, z, z, z, z),
              (np.where(one, n0[:, 0] >= 0, (n0[:, 0] >= 0) & (n0[:, 1] >= 0)), MODE_FREE,
               z, z, z, z)]
-    for i in (0, 1):
-        cands += _coulomb_one(P, n0, d0, mus, one, i, z)
-    cands += _coulomb_both(P, n0, d0, mus, ~one)
-    cands.append(_jam(A, wn, wt, ~one & (mus[0] > 0) & (mus[1] > 0), t0, mus))
-    cands.append(_jam_mixed(A, wn, wt, ~one & ((mus[0] > 0) != (mus[1] > 0)), t0, mus))
+    # a family whose rows are all excluded (a set of single contacts, a friction corner
+    # without a mixed pair) has no consistent candidate: it is not computed (the pick is
+    # the same, the first consistent candidate per entry)
+    two = ~one
+    cands += _coulomb_one(P, n0, d0, mus, one, 0, z)
+    if two.any():
+        cands += _coulomb_one(P, n0, d0, mus, one, 1, z)
+        cands += _coulomb_both(P, n0, d0, mus, two)
+    for jam, rows in ((_jam, two & (mus[0] > 0) & (mus[1] > 0)),
+                      (_jam_mixed, two & ((mus[0] > 0) != (mus[1] > 0)))):
+        if rows.any():
+            cands.append(jam(A, wn, wt, rows, t0, mus))
 
     count, valid, mode, (p1, s1, p2, s2) = _pick(cands, shape)
     t = twist_forces(t0, P.An[0], P.At[0], P.An[1], P.At[1], p1[..., None], s1[..., None],

@@ -4,7 +4,7 @@ velocity optimum of the run record, the least margins on the certification grid,
 the time of each phase (states, seeds, search, grid check).
 
     PYTHONPATH=$PWD python benchmarks/bench_insertion.py [--phi-max 5] [--ar 6 2]
-    PYTHONPATH=$PWD python benchmarks/bench_insertion.py --design [--ar 6] [--mu 0.3 0.7] [--train-starts 100]
+    PYTHONPATH=$PWD python benchmarks/bench_insertion.py --design [--ar 6] [--mu 0.3 0.7] [--train-starts 100] [--validate 3000] [--mujoco 200]
     PYTHONPATH=$PWD python benchmarks/bench_insertion.py --ladder --ar 6 12 --mu 0.7
     PYTHONPATH=$PWD python benchmarks/bench_insertion.py --ladder --judge --ar 2 --mu 0.7 --ratios 300 1000
 
@@ -71,6 +71,8 @@ def main(argv=None):
     ap.add_argument("--ratios", type=float, nargs="+", default=[300.0, 1000.0, 3000.0, 10000.0])
     ap.add_argument("--depths", type=float, nargs="+", default=[0.5, 1.0])
     ap.add_argument("--judge", action="store_true", help="judge each ratio as a ladder rung")
+    ap.add_argument("--validate", type=int, default=3000, help="--design: validation starts per frame")
+    ap.add_argument("--mujoco", type=int, default=200, help="--design: MuJoCo starts per frame")
     a = ap.parse_args(argv)
     if a.design:
         return design(a)
@@ -116,11 +118,12 @@ def design(a):
             t = time.perf_counter()
             rec = design_insertion(task, force_max=a.phi_max, train_starts=a.train_starts or 100,
                                    rounds=3,
-                                   validate_n=3000, mujoco=200, seed=a.seed)
+                                   validate_n=a.validate, mujoco=a.mujoco, seed=a.seed)
             wall = time.perf_counter() - t
             tm = rec["provenance"]["timings_s"]
             sel = sum(tm.get(k, 0.0) for k in sel_phases)
-            print(f"rect AR {ar:g} μ {mu:g}: {rec['status']}, chosen {rec['result']['chosen']}; "
+            print(f"rect AR {ar:g} μ {mu:g}: {rec['status']}, chosen {rec['result']['chosen']} "
+                  f"({len(rec['rounds'])} rounds, {len(rec['candidates'])} candidates); "
                   f"selection {sel:.1f} s (" + ", ".join(f"{k} {tm.get(k, 0.0):.1f}" for k in sel_phases)
                   + f"), validation {tm['validate']:.1f} s, MuJoCo {tm['mujoco']:.1f} s; "
                   f"whole design {wall:.1f} s", flush=True)

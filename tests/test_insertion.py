@@ -517,3 +517,100 @@ def test_the_rcc_ladder_climbs_until_a_rung_assembles_every_training_start():
     for c in out:
         assert c["closed"] == (c["certified"] and c["violating"] == 0
                                and not any(c["failures"].values())), c
+
+
+def test_the_rcc_ladder_does_not_judge_again_an_rcc_already_judged(monkeypatch):
+    """An RCC of a rung equal to a candidate already judged (rcc-tuned (tool) is the
+    ratio-300 rung's 1.25 L one on rect AR 6 μ 0.7) takes that candidate's judgement
+    under the rung's name; only the others are simulated."""
+    from admlib.selection import closure
+    from admlib.simulate.admittances import TUNE_DEPTHS, rcc_admittance
+    task = rect_task(6, 0.7)
+    seen = []
+
+    def judge(task, ext, grid, sources, As, train, frames, max_steps, screen):
+        seen.extend(sources)
+        return [{"source": s, "admittance": np.asarray(A).tolist(), "failures": {"tool": 1}}
+                for s, A in zip(sources, As)]
+
+    monkeypatch.setattr(closure, "_judge_all", judge)
+    tuned = {"source": "rcc-tuned (tool)", "failures": {"tool": 0}, "marker": 1,
+             "admittance": rcc_admittance(task, angular=1 / 300, depth=1.25 * task.length).tolist()}
+    out = closure._rcc_ladder(task, None, None, None, ("tool",), 10, (300.0, 1000.0),
+                              lambda m: None, [tuned])
+    names = [f"rcc ladder (ratio 300, depth {d:g} L)" for d in TUNE_DEPTHS]
+    assert [c["source"] for c in out] == names        # the rung stops: one fails none
+    assert seen == [n for n in names if "1.25" not in n]
+    assert out[-1] == {**tuned, "source": names[-1]}
+
+
+def test_a_candidate_that_fails_the_screen_goes_no_further_and_is_completed_for_the_pick():
+    """Step 5 of admlib.selection.closure: rect AR 2 μ 0.7, two training starts (38 and 39
+    of seed 1) that the identity jams in both frames and the realistic RCC assembles.
+    With a screen of one start, the identity fails there: it is simulated no further
+    (``starts`` 1, visited configurations not evaluated), while the RCC is judged from
+    both starts, as without a screen.  Completed, the screened-out entry counts the
+    failures of both starts, as a plain simulation does."""
+    from admlib.selection.closure import TRAIN_STREAM, _complete, _judge_all, _starts
+    from admlib.selection.insertion import InsertionProblem
+    from admlib.simulate import simulate_many
+    from admlib.simulate.admittances import rcc_admittance
+    task = rect_task(2, 0.7)
+    train = _starts(task, 300, 1, TRAIN_STREAM)[[38, 39]]
+    As = [np.eye(3), rcc_admittance(task)]
+    an = analyse(task)
+    ext = InsertionProblem(task, unassembled(task, an.constraint), an.velocity, ("tool", "world"))
+    grid = unassembled(task, an.constraint)
+    frames = ("tool", "world")
+    ident, rcc = _judge_all(task, ext, grid, ["identity", "rcc"], As, train, frames, 20000, 1)
+    assert ident["starts"] == 1 and ident["violating"] is None and not ident["closed"]
+    assert ident["failures"] == {"tool": 1, "world": 1}, ident
+    assert rcc["starts"] == 2 and rcc["failures"] == {"tool": 0, "world": 0}, rcc
+    assert isinstance(rcc["violating"], int)
+    plain = _judge_all(task, ext, grid, ["rcc"], As[1:], train, frames, 20000, 0)[0]
+    assert plain["starts"] == 2
+    for k in ("failures", "violating", "closed", "certified"):
+        assert rcc[k] == plain[k], k
+    assert rcc["tfc_median"] == pytest.approx(plain["tfc_median"], rel=1e-9)
+    _complete(task, [ident, rcc], train, frames, 20000)
+    full = simulate_many(task, As[:1], train, frames=frames)[0]
+    assert ident["starts"] == 2 and ident["failures"] == {"tool": 2, "world": 2}
+    assert ident["failures"] == {f: int(np.sum(r.outcome != 0)) for f, r in full.items()}
+
+
+def test_the_closure_loop_stops_when_a_round_fails_no_fewer_training_paths(monkeypatch):
+    """Step 4 of admlib.selection.closure: the rounds go on while the configurations
+    added cut the training failures; a round that fails as many paths as the one before
+    stops the loop (here round 2 of 5: 9, 7, 7 failures), the last A left open."""
+    from admlib.configs import ConfigSet
+    from admlib.selection import closure
+    from admlib.selection.insertion import InsertionSelection
+    task = rect_task(6, 0.3)
+    an = analyse(task)
+    calls = []
+
+    def select(task, **kw):
+        calls.append(kw.get("extra"))
+        A = np.eye(3) * (1 + len(calls))
+        return InsertionSelection("optimal", np.zeros(5), A, 0.5, {}, {}, 0, [], [], {}, 1,
+                                  ("tool",), None)
+
+    fails = iter([9, 7, 7, 1, 0])
+    vis = an.constraint.subset(np.arange(4))
+
+    def own(task, ext, grid, params, res, visited=True):
+        return {"failures": {"tool": next(fails)}, "tfc_median": 1.0, "vis": vis, "visited": 4,
+                "bad": np.arange(2), "wedge": np.zeros(2, bool), "certified": True,
+                "vm_worst": 0.5, "closed": False}
+
+    monkeypatch.setattr(closure, "select_insertion", select)
+    monkeypatch.setattr(closure, "_simulate", lambda *a: {})
+    monkeypatch.setattr(closure, "_own_paths", own)
+    monkeypatch.setattr(closure, "_judge_seeds", lambda *a: [])
+    monkeypatch.setattr(closure, "_complete", lambda *a: None)
+    log = []
+    c = closure.close_over_paths(task, frames=("tool",), train_starts=2, rounds=5, ladder=(),
+                                 log=log.append)
+    assert [r["failures"]["tool"] for r in c.rounds] == [9, 7, 7]
+    assert len(calls) == 3 and calls[0] is None and isinstance(calls[2], ConfigSet)
+    assert c.status == "open" and "no fewer training failures than round 1" in log[-2], log

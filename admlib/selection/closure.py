@@ -15,14 +15,25 @@ loop:
 4. select again, from the last A, until an A is *closed*: certified on the unassembled
    extremals (:func:`admlib.selection.insertion.unassembled`) and the grid, no training
    path fails, and no configuration its own paths visit violates a margin; or
-   ``rounds`` rounds.  The configurations added from earlier rounds' paths steer the
+   ``rounds`` rounds; or a round *stalls*: it fails no fewer training paths (and some)
+   than the round before, so the configurations added did not help.  (On the 24
+   designs of ``data/runs/*/insertion/`` before this rule, the rounds it cuts, after
+   round 1 of rect AR 2 μ 0.7 and round 2 of rect AR 6 and 12 μ 0.7, were none of them
+   closed or kept.)  The configurations added from earlier rounds' paths steer the
    search, but an A is judged on its own paths, not on poses only an earlier A reached;
 5. judge the known admittances (``extra_seeds``) on their own paths the same way, and
-   take the closed candidate that ``minimise`` names: ``time`` (the default), the least
+   take the closed candidate that ``minimise`` names.  A known admittance is simulated
+   first from the first :data:`SCREEN` training starts of each frame, all of them in one
+   batch; one that fails a path there cannot be closed and goes no further (its entry
+   counts those ``starts``), the others are simulated from the rest of the starts.  The
+   visited configurations of a candidate that failed a path are not evaluated
+   (``violating`` None): it cannot be closed.  The pick: ``time`` (the default), the least
    median time from the first contact over its assembled training paths (the larger of
    the frames'; a difference below :data:`TIME_TIE` is a tie, broken by the worst Vm),
    or ``vm``, the least worst Vm.  With none closed: the candidate with the fewest
-   training failures, then the least worst Vm.  The rounds' searches minimise the worst
+   training failures, then the least worst Vm; the screened-out candidates are then
+   simulated from every training start first (:func:`_complete`), so the counts compared
+   are over the same starts.  The rounds' searches minimise the worst
    Vm; the time criterion picks among the candidates, it is not searched over A
    (docs/theory.md §17.9 measures why Vm alone does not track the time).
 6. if no candidate is closed and every one fails some training path, climb the RCC
@@ -30,9 +41,11 @@ loop:
    ``rcc-tuned``'s grid (ρ 300, there judged on 40 tuning starts in one frame) up,
    ρ = K_θ/(K_x·W²) at each rung and the compliance
    centre at each of :data:`admlib.simulate.admittances.TUNE_DEPTHS`, every rung's
-   admittances simulated from the same training starts in every frame (one batch) and
-   judged as the rounds are; the climb stops at the first rung where one fails no
-   training path.  This is a search that simulates, for tasks whose paths reach
+   admittances simulated from all the training starts in every frame (one batch, no
+   screen: a batch's time goes mostly into its longest paths, and a rung's RCCs are
+   expected to assemble) and judged as the rounds are; an RCC equal to a candidate
+   already judged (rcc-tuned) takes its judgement.  The climb stops at the first rung
+   where one fails no training path.  This is a search that simulates, for tasks whose paths reach
    configurations the loop's searches cannot meet (rect AR 6 and 12 μ 0.7,
    docs/theory.md §17.9).
    The ladder itself certifies nothing: its candidates are judged as every other, and
@@ -76,6 +89,9 @@ TRAIN_STREAM, VALIDATION_STREAM = 17_001, 17_002     # seed streams apart from c
 # ρ = K_θ/(K_x·W²) of the RCC ladder's rungs (step 6 of the module doc): from the top of
 # rcc-tuned's grid (admlib.simulate.admittances.TUNE_RATIOS) up, by about √10 a rung
 RCC_LADDER = (300.0, 1000.0, 3000.0)
+# training starts (per frame) a known admittance or ladder RCC is first simulated from
+# (step 5 of the module doc): one that fails a path there cannot be closed
+SCREEN = 50
 
 
 def failure_upper_bound(failures: int, n: int, level: float = 0.95) -> float:
@@ -152,64 +168,113 @@ def _simulate_all(task, As, starts, frames, record, max_steps):
     return simulate_many(task, As, starts, frames=frames, record=record, max_steps=max_steps)
 
 
-def _own_paths(task, ext: InsertionProblem, grid: ConfigSet, params, res) -> dict:
+def _failures(res) -> dict:
+    """Training failures per frame of {frame: Rollouts}."""
+    return {f: int(np.sum(np.asarray(r.outcome) != 0)) for f, r in res.items()}
+
+
+def _tfc_median(res) -> float:
+    """The median time from the first contact over the assembled paths, the larger over
+    the frames (inf where a frame assembled none)."""
+    tfc = [r.time_from_contact[np.isfinite(r.time_from_contact)] for r in res.values()]
+    return max((float(np.median(t)) if len(t) else math.inf) for t in tfc)
+
+
+def _own_paths(task, ext: InsertionProblem, grid: ConfigSet, params, res,
+               visited: bool = True) -> dict:
     """An A judged on its own paths: ``certified`` (feasible on the unassembled extremals
     and the grid), the training ``failures`` per frame, its visited configurations
     ``vis``, the violating ones ``bad`` (worst first) and which of those are ``wedge``d;
-    ``closed`` when certified, no path failed and none violates; ``vm_worst``."""
+    ``closed`` when certified, no path failed and none violates; ``vm_worst``.  With
+    ``visited`` false, an A that failed a path is not evaluated at its visited
+    configurations (it cannot be closed): ``vis`` and ``bad`` are None."""
     p = np.asarray(params, float)[None]
-    fails = {f: int(np.sum(np.asarray(r.outcome) != 0)) for f, r in res.items()}
-    tfc = [r.time_from_contact[np.isfinite(r.time_from_contact)] for r in res.values()]
-    # the median time from the first contact over the assembled training paths, the larger
-    # over the frames (inf where a frame assembled none)
-    t_med = max((float(np.median(t)) if len(t) else math.inf) for t in tfc)
-    parts = [v for v in (visited_configs(task, r) for r in res.values()) if v is not None]
-    vis = ConfigSet.concat(parts) if parts else None
-    bad, wedge = np.zeros(0, int), np.zeros(0, bool)
-    if vis is not None:
-        bad = worst_rows(evaluate_insertion(p, ext, vis), ext, len(vis))
-        # a wedged configuration rests under every A: it is not added (no selection
-        # can meet it); the configurations on the way there are
-        wedge = wedged(vis.wn[bad], vis.wt[bad], vis.nc[bad], task.mu)
+    fails = _failures(res)
+    vis, bad, wedge = None, np.zeros(0, int), np.zeros(0, bool)
+    if visited or not any(fails.values()):
+        parts = [v for v in (visited_configs(task, r) for r in res.values()) if v is not None]
+        vis = ConfigSet.concat(parts) if parts else None
+        if vis is not None:
+            bad = worst_rows(evaluate_insertion(p, ext, vis), ext, len(vis))
+            # a wedged configuration rests under every A: it is not added (no selection
+            # can meet it); the configurations on the way there are
+            wedge = wedged(vis.wn[bad], vis.wt[bad], vis.nc[bad], task.mu)
+    else:
+        bad = None
     ev = evaluate_insertion(p, ext)
     certified = bool(ev.feasible[0] and evaluate_insertion(p, ext, grid).feasible[0])
-    return {"failures": fails, "tfc_median": t_med,
+    return {"failures": fails, "tfc_median": _tfc_median(res),
             "vis": vis, "visited": int(len(vis) if vis is not None else 0),
             "bad": bad, "wedge": wedge, "certified": certified, "vm_worst": float(ev.worst[0]),
-            "closed": certified and not len(bad) and not any(fails.values())}
+            "closed": (certified and bad is not None and not len(bad)
+                       and not any(fails.values()))}
 
 
-def _judge_all(task, ext, grid, sources, As, train, frames, max_steps) -> list:
+def _judge_all(task, ext, grid, sources, As, train, frames, max_steps,
+               screen: int = SCREEN) -> list:
     """Admittances judged on their own training paths, as the rounds are, all simulated in
-    one batch: a candidate entry per A, named by ``sources``."""
+    one batch: a candidate entry per A, named by ``sources``.  Each is simulated first
+    from the first ``screen`` training starts (per frame); one that fails a path there
+    cannot be closed and goes no further (its ``failures`` and ``tfc_median`` count
+    those ``starts``); the others from the rest of the starts too.  The visited
+    configurations of an A that failed a path are not evaluated (``violating`` None)."""
     out = []
     if not len(As):
         return out
-    every = _simulate_all(task, list(As), train, frames, True, max_steps)
+    n = len(train)
+    m = n if not screen or screen >= n else int(screen)
+    every = _simulate_all(task, list(As), train[:m], frames, True, max_steps)
+    go = [j for j, res in enumerate(every) if m < n and not any(_failures(res).values())]
+    if go:
+        more = _simulate_all(task, [As[j] for j in go], train[m:], frames, True, max_steps)
+        for j, res in zip(go, more):
+            every[j] = {f: type(r).concat([r, res[f]]) for f, r in every[j].items()}
     for name, A, res in zip(sources, As, every):
-        rep = _own_paths(task, ext, grid, params_from_admittance(A), res)
+        rep = _own_paths(task, ext, grid, params_from_admittance(A), res, visited=False)
         out.append({"source": name, "admittance": np.asarray(A).tolist(),
                     **{k: rep[k] for k in ("closed", "certified", "failures", "vm_worst",
                                            "tfc_median")},
-                    "violating": int(len(rep["bad"]))})
+                    "starts": len(next(iter(res.values()))),
+                    "violating": None if rep["bad"] is None else int(len(rep["bad"]))})
     return out
 
 
-def _judge_seeds(task, ext, grid, known, train, frames, max_steps) -> list:
+def _complete(task, cands, train, frames, max_steps) -> None:
+    """The candidates screened out on fewer than all training starts, simulated from all
+    of them: their ``failures`` and ``tfc_median`` then count every start (the pick
+    among candidates none of which is closed compares those)."""
+    short = [c for c in cands if c.get("starts", len(train)) < len(train)]
+    if not short:
+        return
+    every = _simulate_all(task, [np.array(c["admittance"]) for c in short], train, frames,
+                          False, max_steps)
+    for c, res in zip(short, every):
+        c.update(failures=_failures(res), tfc_median=_tfc_median(res), starts=len(train))
+
+
+def _judge_seeds(task, ext, grid, known, train, frames, max_steps, screen=SCREEN) -> list:
     """The known admittances judged on their own training paths, as the rounds are."""
     return _judge_all(task, ext, grid, [f"seed {i}" for i in range(len(known))], known, train,
-                      frames, max_steps)
+                      frames, max_steps, screen)
 
 
-def _rcc_ladder(task, ext, grid, train, frames, max_steps, ratios, log) -> list:
+def _rcc_ladder(task, ext, grid, train, frames, max_steps, ratios, log, judged=()) -> list:
     """Step 6 of the module doc: the rungs' RCCs judged on their own training paths, up
-    to the first rung where one fails no training path."""
+    to the first rung where one fails no training path.  An RCC equal to a candidate
+    already ``judged`` (rcc-tuned is one of the first rung's) takes its judgement, not
+    simulated again: the same A from the same starts has the same paths (to the rounding
+    of a batch's products, :func:`admlib.simulate.simulate_many`)."""
     from ..simulate.admittances import TUNE_DEPTHS, rcc_admittance
     out = []
     for rho in ratios:
+        names = [f"rcc ladder (ratio {rho:g}, depth {d:g} L)" for d in TUNE_DEPTHS]
         As = [rcc_admittance(task, angular=1.0 / rho, depth=d * task.length) for d in TUNE_DEPTHS]
-        rung = _judge_all(task, ext, grid, [f"rcc ladder (ratio {rho:g}, depth {d:g} L)"
-                                            for d in TUNE_DEPTHS], As, train, frames, max_steps)
+        same = [next((c for c in [*judged, *out] if np.array_equal(c["admittance"], A)), None)
+                for A in As]
+        new = [j for j, c in enumerate(same) if c is None]
+        fresh = iter(_judge_all(task, ext, grid, [names[j] for j in new], [As[j] for j in new],
+                                train, frames, max_steps, 0))
+        rung = [next(fresh) if c is None else {**c, "source": n} for n, c in zip(names, same)]
         out += rung
         log(f"RCC ladder, ratio {rho:g}: training failures "
             + ", ".join(f"depth {d:g} L {c['failures']}" for d, c in zip(TUNE_DEPTHS, rung)))
@@ -241,7 +306,8 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
                      u_min: float = U_MIN, train_starts: int = 200, seed: int = 1,
                      rounds: int = 4, add: int = 64, max_steps: int = 20000,
                      keep: str = "all", extra_seeds=None, select_kw: dict | None = None,
-                     minimise: str = "time", ladder=RCC_LADDER, log=lambda m: None) -> Closure:
+                     minimise: str = "time", ladder=RCC_LADDER, screen: int = SCREEN,
+                     log=lambda m: None) -> Closure:
     """The loop of the module doc.  ``keep``: ``all`` accumulates the added configurations
     over the rounds; ``current`` keeps only those the last A's paths visited (an active
     set: a pose an earlier A reached and the last one does not is dropped).
@@ -287,27 +353,37 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
             status = "closed"
             break
         bad = rep["bad"][~rep["wedge"]]
-        if rnd == rounds or not len(bad):
+        fails = sum(rep["failures"].values())
+        # stalled: the configurations added last round did not cut the training failures
+        stalled = rnd > 0 and fails > 0 and fails >= sum(out[-2]["failures"].values())
+        if rnd == rounds or not len(bad) or stalled:
             status = "open" if rep["certified"] else "infeasible"
+            if stalled:
+                log(f"round {rnd}: no fewer training failures than round {rnd - 1}: stopped")
             break                    # failures no configuration explains: left open
         new = rep["vis"].subset(bad[:add]).with_use("constraint")
         added = new if added is None or keep == "current" else ConfigSet.concat([added, new])
         seeds = np.concatenate([sel.admittance[None], known])
     t = time.perf_counter()
     cands = [{"source": f"round {r['round']}", **{k: r[k] for k in (
-        "admittance", "certified", "closed", "failures", "violating", "vm_worst", "tfc_median")}}
-        for r in out]
-    cands += _judge_seeds(task, ext, kw["grid"], known, train, frames, max_steps)
+        "admittance", "certified", "closed", "failures", "violating", "vm_worst", "tfc_median")},
+        "starts": len(train)} for r in out]
+    cands += _judge_seeds(task, ext, kw["grid"], known, train, frames, max_steps, screen)
     timings["seeds"] = time.perf_counter() - t
     if (len(ladder) and not any(c["closed"] for c in cands)
             and all(sum(c["failures"].values()) for c in cands)):
         t = time.perf_counter()
-        cands += _rcc_ladder(task, ext, kw["grid"], train, frames, max_steps, ladder, log)
+        cands += _rcc_ladder(task, ext, kw["grid"], train, frames, max_steps, ladder, log,
+                            cands)
         timings["ladder"] = time.perf_counter() - t
-    best = pick(cands, minimise)
     closed = [c for c in cands if c["closed"]]
     if closed:
         status = "closed"
+    else:                           # the pick compares failures over every training start
+        t = time.perf_counter()
+        _complete(task, cands, train, frames, max_steps)
+        timings["complete"] = time.perf_counter() - t
+    best = pick(cands, minimise)
     log(f"chosen: {best['source']} (worst Vm {best['vm_worst']:.4f}; closed: "
         f"{', '.join(c['source'] for c in closed) or 'none'})")
     return Closure(status, sel, out, added, train_starts, seed, timings, cands,

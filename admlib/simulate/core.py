@@ -54,7 +54,7 @@ the other part).  Penetrations below 1e-9 count as touching (docs/theory.md §4)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -162,6 +162,26 @@ class Rollouts:
 
     def __len__(self):
         return len(self.outcome)
+
+    @classmethod
+    def concat(cls, parts) -> "Rollouts":
+        """The rollouts of several start sets of one task, A and frame as one, in order
+        (``wall_s`` summed; ``paths`` kept only if every part recorded them)."""
+        parts = list(parts)
+        kw = {}
+        for f in fields(cls):
+            v = [getattr(p, f.name) for p in parts]
+            if f.name == "pair_ids":
+                kw[f.name] = v[0]
+            elif f.name == "wall_s":
+                kw[f.name] = float(sum(v))
+            elif any(x is None for x in v):
+                kw[f.name] = None
+            elif isinstance(v[0], list):
+                kw[f.name] = [y for x in v for y in x]
+            else:
+                kw[f.name] = np.concatenate([np.asarray(x) for x in v])
+        return cls(**kw)
 
     def counts(self) -> dict:
         return {name: int(np.sum(self.outcome == k)) for k, name in enumerate(OUTCOMES)}
