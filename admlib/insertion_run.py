@@ -262,7 +262,9 @@ def summary(rec: dict) -> str:
         t = x.get("tfc_median")
         lines.append(f"  {x['source']:>10}: closed {str(x['closed']):5} certified "
                      f"{str(x['certified']):5} worst Vm {x['vm_worst']:.4f} median training "
-                     f"time {'—' if t is None else f'{t:.2f}'} failures {x['failures']}")
+                     f"time {'—' if t is None else f'{t:.2f}'} failures {x['failures']}"
+                     + (f" of {x['starts']} starts" if x.get("starts") != rec["settings"]["train_starts"]
+                        else ""))
     if rec["validation"]:
         v = rec["validation"]
         for f, b in v["by_frame"].items():

@@ -279,6 +279,9 @@ def time_table(d: Design, engine: str = "quasistatic") -> list[dict]:
                     why = "the faster A was not a candidate of the design"
                 elif not c["closed"]:
                     fl = ", ".join(f"{x} {y}" for x, y in c["failures"].items())
+                    n = c.get("starts")
+                    if n and n < rec["settings"]["train_starts"]:   # screened out (step 5)
+                        fl += f", of the first {n} starts per frame"
                     why = ("the faster A is not closed over its own paths" +
                            (f" (training failures {fl})" if any(c["failures"].values()) else
                             " (a visited configuration breaks a margin)"))

@@ -89,8 +89,8 @@ TRAIN_STREAM, VALIDATION_STREAM = 17_001, 17_002     # seed streams apart from c
 # ρ = K_θ/(K_x·W²) of the RCC ladder's rungs (step 6 of the module doc): from the top of
 # rcc-tuned's grid (admlib.simulate.admittances.TUNE_RATIOS) up, by about √10 a rung
 RCC_LADDER = (300.0, 1000.0, 3000.0)
-# training starts (per frame) a known admittance or ladder RCC is first simulated from
-# (step 5 of the module doc): one that fails a path there cannot be closed
+# training starts (per frame) a known admittance is first simulated from (step 5 of the
+# module doc): one that fails a path there cannot be closed
 SCREEN = 50
 
 
@@ -313,7 +313,9 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
     set: a pose an earlier A reached and the last one does not is dropped).
     ``extra_seeds``: admittances (m, 3, 3) that start every round's search (with the last
     round's A); ``select_kw``: passed to :func:`select_insertion` (``size``, ``maxiter``,
-    ``rounds``, ``grid``); ``ladder``: the RCC ladder's ratios (step 6; empty: none)."""
+    ``rounds``, ``grid``); ``ladder``: the RCC ladder's ratios (step 6; empty: none);
+    ``screen``: the training starts per frame the known admittances are screened on
+    (step 5; 0: none)."""
     if keep not in ("all", "current"):
         raise ValueError(f"keep must be 'all' or 'current', got {keep!r}")
     if minimise not in MINIMISE:
