@@ -372,9 +372,8 @@ def resolve_coulomb(A, wn, wt, nc, t0, mu) -> CoulombMotion:
     cands = [(np.zeros(shape, bool), MODE_FAIL, z, z, z, z),
              (np.where(one, n0[:, 0] >= 0, (n0[:, 0] >= 0) & (n0[:, 1] >= 0)), MODE_FREE,
               z, z, z, z)]
-    # a family whose rows are all excluded (a set of single contacts, a friction corner
-    # without a mixed pair) has no consistent candidate: it is not computed (the pick is
-    # the same, the first consistent candidate per entry)
+    # a family no row can take (two-contact ones for single contacts, a corner's jam
+    # without such a corner) has no consistent candidate: not computed, the pick the same
     two = ~one
     cands += _coulomb_one(P, n0, d0, mus, one, 0, z)
     if two.any():
@@ -476,8 +475,7 @@ def _jam(A, wn, wt, rows, t0, mus):
     self-equilibrated pair, the wedging forces); each cone condition bounds τ from one
     side, so consistency is a non-empty interval.  Reported: the least φ1 + φ2."""
     C, K = A.shape[0], wn.shape[0]
-    F = np.linalg.solve(A, np.swapaxes(np.broadcast_to(t0, (C, K, 3)), 1, 2))      # A⁻¹t0
-    F = np.swapaxes(F, 1, 2)                                                  # (C, K, 3)
+    F = np.linalg.solve(A, np.swapaxes(np.broadcast_to(t0, (C, K, 3)), 1, 2)).swapaxes(1, 2)
     W = np.stack([wn[:, 0], wt[:, 0], wn[:, 1], wt[:, 1]], -1)                 # (K, 3, 4)
     h = np.stack([(-1) ** k * np.linalg.det(np.delete(W, k, axis=2)) for k in range(4)], -1)
     WW = W @ np.swapaxes(W, 1, 2)
@@ -486,22 +484,17 @@ def _jam(A, wn, wt, rows, t0, mus):
     y = np.einsum("kij,ckj->cki", np.linalg.inv(WW), -F)     # inverted once for every A
     xp = np.einsum("kai,cka->cki", W, y)                                      # (C, K, 4)
     E = np.zeros((K, 4, 4))                                                   # μφ ∓ ψ rows
-    E[:, 0, 0] = E[:, 1, 0] = mus[0]
-    E[:, 0, 1], E[:, 1, 1] = -1.0, 1.0
-    E[:, 2, 2] = E[:, 3, 2] = mus[1]
-    E[:, 2, 3], E[:, 3, 3] = -1.0, 1.0
+    E[:, :2, 0], E[:, 2:, 2] = mus[0][:, None], mus[1][:, None]
+    E[:, [0, 1, 2, 3], [1, 1, 3, 3]] = -1.0, 1.0, -1.0, 1.0
     a = np.einsum("kji,cki->ckj", E, xp)
     b = np.broadcast_to(np.einsum("kji,ki->kj", E, h)[None], a.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
         r = -a / b
     lo = np.max(np.where(b > 0, r, -np.inf), -1)
     hi = np.min(np.where(b < 0, r, np.inf), -1)
-    flat = np.all((b != 0) | (a > 0), -1)
-    ok = rows & full & flat & (lo < hi)
+    ok = rows & full & np.all((b != 0) | (a > 0), -1) & (lo < hi)      # a flat row: a > 0
     dsum = h[:, 0] + h[:, 2]
     tau = np.where(dsum > 0, lo, np.where(dsum < 0, hi, np.where(np.isfinite(lo), lo, hi)))
-    tau = np.where(np.isfinite(tau), tau, 0.0)
-    tau = np.where(ok, tau, 0.0)
-    x = xp + tau[..., None] * h[None]
-    x = np.where(ok[..., None], x, 0.0)
+    tau = np.where(ok & np.isfinite(tau), tau, 0.0)
+    x = np.where(ok[..., None], xp + tau[..., None] * h[None], 0.0)
     return (ok, MODE_JAM, x[..., 0], x[..., 1], x[..., 2], x[..., 3])

@@ -302,6 +302,22 @@ def pick(cands: list, minimise: str = "time") -> dict:
     return min(closed, key=lambda c: c["vm_worst"])
 
 
+def _round_entry(rnd, sel, n_ext, added, rep, log):
+    """Round ``rnd``'s entry of the record (its search ``sel``, its constraint set's size:
+    ``n_ext`` extremals and the ``added`` configurations; the judgement ``rep`` of its
+    own paths), logged."""
+    constraint = n_ext + (0 if added is None else len(added))
+    log(f"round {rnd}: search {sel.status}, certified {rep['certified']}, worst Vm "
+        f"{sel.vm_worst:.4f}, failures {rep['failures']}, {rep['visited']} visited, "
+        f"{len(rep['bad'])} violating ({int(rep['wedge'].sum())} wedged)")
+    return {"round": rnd, "status": sel.status, "vm_worst": sel.vm_worst,
+            "constraint": int(constraint), "certified": rep["certified"],
+            "closed": rep["closed"], "failures": rep["failures"],
+            "tfc_median": rep["tfc_median"], "visited": rep["visited"],
+            "violating": int(len(rep["bad"])), "wedged": int(rep["wedge"].sum()),
+            "admittance": sel.admittance.tolist()}
+
+
 def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
                      u_min: float = U_MIN, train_starts: int = 200, seed: int = 1,
                      rounds: int = 4, add: int = 64, max_steps: int = 20000,
@@ -342,15 +358,7 @@ def close_over_paths(task: Task, *, frames=FRAMES, phi_max: float | None = None,
         t = time.perf_counter()
         rep = _own_paths(task, ext, kw["grid"], sel.params, res)
         timings["visited"] += time.perf_counter() - t
-        out.append({"round": rnd, "status": sel.status, "vm_worst": sel.vm_worst,
-                    "constraint": int(len(ext.constraint) + (len(added) if added is not None else 0)),
-                    "certified": rep["certified"], "closed": rep["closed"],
-                    "failures": rep["failures"], "tfc_median": rep["tfc_median"],
-                    "visited": rep["visited"], "violating": int(len(rep["bad"])),
-                    "wedged": int(rep["wedge"].sum()), "admittance": sel.admittance.tolist()})
-        log(f"round {rnd}: search {sel.status}, certified {rep['certified']}, worst Vm "
-            f"{sel.vm_worst:.4f}, failures {rep['failures']}, {rep['visited']} visited, "
-            f"{len(rep['bad'])} violating ({int(rep['wedge'].sum())} wedged)")
+        out.append(_round_entry(rnd, sel, len(ext.constraint), added, rep, log))
         if rep["closed"]:
             status = "closed"
             break
