@@ -116,9 +116,9 @@ def ladder_arg(value) -> tuple:
         out = tuple(float(x) for x in (value.split(",") if text else value))
     except (TypeError, ValueError):
         out = None
-    if out == () and not text:
+    if out == ():                                   # an empty sequence (text never is)
         return ()
-    if not out or any(not (np.isfinite(x) and x > 0) for x in out):
+    if out is None or any(not (np.isfinite(x) and x > 0) for x in out):
         raise AdmlibError(f"--rcc-ladder must be 'none' or positive ratios separated by "
                           f"commas, got {value!r}")
     if any(b <= a for a, b in zip(out, out[1:])):

@@ -243,7 +243,7 @@ def _complete(task, cands, train, frames, max_steps) -> None:
     """The candidates screened out on fewer than all training starts, simulated from all
     of them: their ``failures`` and ``tfc_median`` then count every start (the pick
     among candidates none of which is closed compares those)."""
-    short = [c for c in cands if c.get("starts", len(train)) < len(train)]
+    short = [c for c in cands if c["starts"] < len(train)]
     if not short:
         return
     every = _simulate_all(task, [np.array(c["admittance"]) for c in short], train, frames,
